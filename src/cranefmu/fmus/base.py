@@ -1,0 +1,230 @@
+"""The thin FMI 2.0 binding shared by every cranefmu FMU.
+
+A concrete FMU declares three tables (``PARAMS``, ``INPUTS``, ``OUTPUTS``; the model
+modules own them) and three hooks:
+
+* :meth:`CraneSlave._create_model` builds the plain-Python model from checked parameters,
+* :meth:`CraneSlave._step` advances it over one communication step and returns outputs,
+* :meth:`CraneSlave._initial_outputs` gives the outputs before the first step.
+
+Everything FMI-specific lives here: variable registration with units, parameter checks at
+initialisation, NaN/inf input checks, call-sequence checks, logging errors instead of
+raising through the C layer, and FMU state including the model's hidden state.
+
+Errors in ``do_step`` are logged with status *error* and the step returns ``False``.
+pythonfmu turns that into ``fmi2Discard``; the native wrapper built by
+:mod:`cranefmu.build` reports it as ``fmi2Error``.
+"""
+
+from __future__ import annotations
+
+import math
+import traceback
+from typing import Any, ClassVar
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
+from pythonfmu.enums import Fmi2Initial, Fmi2Status
+
+from ..errors import CraneError, InputError, ParameterError
+from ..params import ParamSpec, VarSpec, validate
+
+
+class StringParam:
+    """A string parameter (e.g. the trajectory path).
+
+    Args:
+        name: Variable name.
+        default: Default text.
+        description: One-line meaning.
+    """
+
+    def __init__(self, name: str, default: str, description: str) -> None:
+        self.name = name
+        self.default = default
+        self.description = description
+
+
+class CraneSlave(Fmi2Slave):
+    """Base class of the cranefmu FMUs (not an FMU itself)."""
+
+    PARAMS: ClassVar[tuple[ParamSpec, ...]] = ()
+    STRING_PARAMS: ClassVar[tuple[StringParam, ...]] = ()
+    INPUTS: ClassVar[tuple[VarSpec, ...]] = ()
+    OUTPUTS: ClassVar[tuple[VarSpec, ...]] = ()
+    #: Default experiment written into modelDescription.xml by the builder.
+    DEFAULT_STEP: ClassVar[float] = 1e-3
+    DEFAULT_STOP: ClassVar[float] = 10.0
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.author = "cranefmu"
+        self.license = "MIT"
+        self._initialized = False
+        self._dirty = True
+        self._failed_at: float | None = None
+        self.model: Any = None
+        self._time = 0.0
+        for p in self.PARAMS:
+            self._declare(p.name, float(p.default), Fmi2Causality.parameter,
+                          Fmi2Variability.tunable if p.tunable else Fmi2Variability.fixed,
+                          p.description, tunable=p.tunable)
+        for s in self.STRING_PARAMS:
+            setattr(self, s.name, s.default)
+            self.register_variable(
+                String(s.name, causality=Fmi2Causality.parameter,
+                       variability=Fmi2Variability.fixed, description=s.description,
+                       setter=self._param_setter(s.name, tunable=False)),
+                nested=False,
+            )
+        for v in self.INPUTS:
+            self._declare(v.name, float(v.start), Fmi2Causality.input,
+                          Fmi2Variability.continuous, v.description)
+        for v in self.OUTPUTS:
+            setattr(self, v.name, float(v.start))
+            self.register_variable(
+                Real(v.name, causality=Fmi2Causality.output,
+                     variability=Fmi2Variability.continuous, initial=Fmi2Initial.calculated,
+                     description=v.description, getter=self._output_getter(v.name)),
+                nested=False,
+            )
+        self._input_names = tuple(v.name for v in self.INPUTS)
+        self._output_names = tuple(v.name for v in self.OUTPUTS)
+
+    # -- declarations -------------------------------------------------------------------
+
+    def _declare(self, name: str, start: float, causality: Fmi2Causality,
+                 variability: Fmi2Variability, description: str, tunable: bool = True) -> None:
+        setattr(self, name, start)
+        setter = (self._param_setter(name, tunable)
+                  if causality == Fmi2Causality.parameter else None)
+        self.register_variable(
+            Real(name, start=start, causality=causality, variability=variability,
+                 description=description, setter=setter),
+            nested=False,
+        )
+
+    def _param_setter(self, name: str, tunable: bool):
+        def setter(value: Any) -> None:
+            if self._initialized and not tunable:
+                raise ParameterError(
+                    f"parameter '{name}' may not change after initialisation "
+                    f"(variability fixed); it stays {getattr(self, name)!r}"
+                )
+            setattr(self, name, value)
+            self._dirty = True
+        return setter
+
+    def _output_getter(self, name: str):
+        def getter() -> float:
+            if not self._initialized:
+                # Initialisation mode: outputs follow the parameters and inputs set so far.
+                self._prepare()
+            return getattr(self, name)
+        return getter
+
+    # -- hooks for subclasses -----------------------------------------------------------
+
+    def _create_model(self, params: dict[str, float], strings: dict[str, str]) -> Any:
+        """Build the plain-Python model; raise :class:`CraneError` for bad parameters."""
+        raise NotImplementedError
+
+    def _initial_outputs(self, inputs: dict[str, float]) -> dict[str, float]:
+        """Outputs at the start time, before any step (may use the inputs)."""
+        raise NotImplementedError
+
+    def _step(self, t: float, h: float, inputs: dict[str, float]) -> dict[str, float]:
+        """Advance the model from ``t`` to ``t + h`` and return the outputs."""
+        raise NotImplementedError
+
+    def _hidden_state(self) -> Any:
+        """JSON-able hidden state of the model (integrators, filters, RNG)."""
+        return self.model.get_state()
+
+    def _restore_hidden_state(self, state: Any) -> None:
+        self.model.set_state(state)
+
+    # -- FMI life cycle -----------------------------------------------------------------
+
+    def setup_experiment(self, start_time: float, stop_time: float | None = None,
+                         tolerance: float | None = None) -> None:
+        self._time = float(start_time)
+
+    def _params(self) -> dict[str, float]:
+        return validate(self.PARAMS, {p.name: getattr(self, p.name) for p in self.PARAMS},
+                        owner=self.modelName or type(self).__name__)
+
+    def _inputs(self) -> dict[str, float]:
+        return {n: getattr(self, n) for n in self._input_names}
+
+    def _publish(self, outputs: dict[str, float]) -> None:
+        for name, value in outputs.items():
+            setattr(self, name, value)
+
+    def _prepare(self) -> None:
+        """Rebuild the model if parameters changed; publish the initial outputs."""
+        if self._dirty or self.model is None:
+            self.model = self._create_model(self._params(),
+                                            {s.name: getattr(self, s.name)
+                                             for s in self.STRING_PARAMS})
+            self._dirty = False
+        self._publish(self._initial_outputs(self._inputs()))
+
+    def exit_initialization_mode(self) -> None:
+        try:
+            self._prepare()
+        except CraneError as exc:
+            self.log(f"{self.instance_name}: initialisation refused: {exc}", Fmi2Status.error)
+            raise
+        self._initialized = True
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        if not self._initialized:
+            self.log("doStep called before exitInitializationMode", Fmi2Status.error)
+            return False
+        if self._failed_at is not None:
+            self.log(f"doStep after an error at t = {self._failed_at:.6g} s; "
+                     "reset or re-instantiate the FMU", Fmi2Status.error)
+            return False
+        if not (step_size > 0.0) or not math.isfinite(step_size):
+            self.log(f"communication step size {step_size!r} s must be finite and > 0",
+                     Fmi2Status.error)
+            return False
+        try:
+            inputs = self._inputs()
+            for name, value in inputs.items():
+                if not math.isfinite(value):
+                    raise InputError(f"input '{name}' = {value!r} at t = {current_time:.6g} s "
+                                     "is not a finite number")
+            self._publish(self._step(current_time, step_size, inputs))
+        except CraneError as exc:
+            self._failed_at = current_time
+            self.log(f"{self.instance_name}: {exc}", Fmi2Status.error)
+            return False
+        except Exception:  # a bug must not take the importing process down
+            self._failed_at = current_time
+            self.log(f"{self.instance_name}: internal error at t = {current_time:.6g} s:\n"
+                     f"{traceback.format_exc()}", Fmi2Status.error)
+            return False
+        self._time = current_time + step_size
+        return True
+
+    # -- FMU state ----------------------------------------------------------------------
+
+    def _get_fmu_state(self) -> dict[str, Any]:
+        return {
+            "vars": {v.name: v.getter() for v in self.vars.values()},
+            "hidden": self._hidden_state() if self.model is not None else None,
+            "meta": [self._initialized, self._dirty, self._failed_at, self._time],
+        }
+
+    def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        for name, value in state["vars"].items():
+            setattr(self, name, value)
+        self._initialized, _, self._failed_at, self._time = state["meta"]
+        if state["hidden"] is not None:
+            self._dirty = True
+            self.model = self._create_model(self._params(),
+                                            {s.name: getattr(self, s.name)
+                                             for s in self.STRING_PARAMS})
+            self._restore_hidden_state(state["hidden"])
+        self._dirty = False
