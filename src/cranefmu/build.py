@@ -69,7 +69,14 @@ def build_fmu(name: str, out_dir: Path | str) -> Path:
         script = tmpd / f"{name}_{tag.split('_')[-1]}.py"
         script.write_text(
             f'"""FMU entry module: {name} from {tag}."""\n'
-            f"from {tag}.fmus.{FMU_MODULES[name]} import {name}  # noqa: F401\n"
+            "import ctypes as _ctypes\n"
+            "\n"
+            "# pythonfmu 0.7.0's binary executes this file once per fmi2Instantiate with this\n"
+            "# module's dict as globals and then releases one reference to that dict that it\n"
+            "# never owned; without this compensating reference a second instance in the\n"
+            "# same process (or a later garbage collection) crashes the host.\n"
+            "_ctypes.pythonapi.Py_IncRef(_ctypes.py_object(globals()))\n"
+            f"from {tag}.fmus.{FMU_MODULES[name]} import {name}  # noqa: F401,E402\n"
         )
         saved_path = list(sys.path)
         try:
