@@ -1,0 +1,596 @@
+"""The crane plant: bridge with two drives (skew), trolley, hoist and a 3-D rope pendulum.
+
+Coordinates and kinematics
+--------------------------
+Generalised coordinates ``q = [x_br, x_bl, y, φx, φy]`` (bridge position at the right and
+left drive [m], trolley position on the bridge [m], rope angles [rad]); the rope length
+``l(t)`` is a driven (rheonomic) coordinate delivered by the hoist. With ``L = l_bridge``,
+``a = 1/2 − y/L``, ``b = 1/2 + y/L`` and ``d = x_bl − x_br`` (the skew):
+
+* bridge: uniform rigid rod whose points move as ``x(s) = x_br + d (1/2 + s/L)``; kinetic
+  energy ``m_b/2 (ẋ_c² + ẋ_d²/12)`` with ``x_c = (x_br + x_bl)/2``, ``x_d = d``, i.e. the
+  constant mass matrix ``m_b [[1/3, 1/6], [1/6, 1/3]]`` in ``(x_br, x_bl)``;
+* trolley (point mass ``m_t``): ``x_t = a x_br + b x_bl`` (paper eq. 26), ``y_t = y``, ``z_t = 0``;
+* load (point mass ``m_l``): ``r_l = r_t + l e`` with the rope direction
+  ``e = (sin φx cos φy, sin φy, −cos φx cos φy)`` (interface contract).
+
+Equations of motion
+-------------------
+Lagrange's equations of this system are written in the equivalent d'Alembert form
+``Σ_i m_i J_iᵀ (J_i q̈ + β_i) = Q + Σ_i J_iᵀ F_i``, i.e. ::
+
+    M(q, l) q̈ = Q − m_t J_tᵀ β_t − m_l J_lᵀ (β_l − g⃗),   M = M_b + m_t J_tᵀJ_t + m_l J_lᵀJ_l
+
+where ``J_i = ∂r_i/∂q`` and ``β_i`` collects the velocity-product and rope-length terms of
+the acceleration of body i (``β_l`` includes ``2 l̇ ė + l̈ e``). The generalised forces are
+the drive forces minus friction, ``Q = [F_r − F_f,r, F_l − F_f,l, F_t − F_f,t, 0, 0]`` (their
+virtual work is ``F_r δx_br + F_l δx_bl + F_t δy``). In pure y motion this reduces exactly to
+the paper's eq. (1) with ``q2 = φy``. ``scripts/derive_plant.py`` and the tests check the
+hand-written terms against a sympy Lagrange derivation.
+
+Hoist and rope force
+--------------------
+The hoist is speed controlled: ``T_h l̈ = v_cmd − l̇ − F_f,h(l̇)/k_h`` with
+``v_cmd = sat(v_hoist_ref, ±v_hoist_max)``; positive speed pays rope out. Its friction
+``F_f,h`` acts against the speed loop, whose stiffness ``k_h`` (force per unit speed error)
+turns it into a small speed droop; the static rope load is assumed compensated by the
+drive (torque feedforward), so only friction enters. The rope force (load cell) follows
+from the load's Newton equation ``m_l a_l = m_l g⃗ − T e``: ``T = m_l (g⃗ − a_l)·e``,
+including swinging and hoisting dynamics.
+
+Integration, noise, load change
+-------------------------------
+``step`` integrates with fixed-step RK4, substeps ≤ ``max_substep`` and ≤ the stability
+limit of the smoothed friction (``2/λ_max`` with ``λ_max`` the largest eigenvalue of
+``M⁻¹ · diag(dF_f/dv|_0)``). Measured outputs get seeded Gaussian noise and quantisation
+(off by default), drawn once per step; the true load position is never noisy. At
+``load_change_time`` the load mass jumps to ``m_load_after``; the generalised velocities
+(hence the hook's velocity) stay continuous, as if the mass that joins or leaves moved
+with the hook at that instant.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .errors import InputError, ParameterError, WorkspaceLimitError
+from .friction import FRICTION_DRIVES, friction_force, friction_param_specs, friction_slope_max
+from .params import ParamSpec, VarSpec, validate
+
+_FRICTION_DEFAULTS: dict[str, tuple[float, float, float, float]] = {
+    # drive: (Coulomb N, viscous N/(m/s), Stribeck extra N, Stribeck velocity m/s)
+    "trolley": (400.0, 300.0, 150.0, 0.02),
+    "bridge_right": (600.0, 500.0, 200.0, 0.02),
+    "bridge_left": (600.0, 500.0, 200.0, 0.02),
+}
+
+PLANT_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec("m_trolley", 1200.0, "kg", "trolley mass including the hoist", 10.0, 1e5),
+    ParamSpec("m_bridge", 5000.0, "kg", "bridge mass including the end carriages", 10.0, 1e6),
+    ParamSpec("m_load", 2100.0, "kg", "load mass: hook block plus payload", 100.0, 5100.0),
+    ParamSpec("l_bridge", 8.7, "m", "bridge span between the two drives", 1.0, 100.0),
+    ParamSpec("l_rope0", 2.0, "m", "initial rope length", 0.5, 5.0),
+    ParamSpec("y_trolley0", 0.0, "m", "initial trolley position on the bridge (0 = mid-span)",
+              -50.0, 50.0),
+    ParamSpec("x_bridge0", 4.0, "m", "initial bridge position along the runway (both drives)",
+              -1e4, 1e4),
+    ParamSpec("phi_x0", 0.0, "rad", "initial rope angle phi_x", -1.0, 1.0),
+    ParamSpec("phi_y0", 0.0, "rad", "initial rope angle phi_y", -1.0, 1.0),
+    ParamSpec("g", 9.81, "m/s2", "gravitational acceleration", 1.0, 30.0),
+    ParamSpec("T_hoist", 0.05, "s", "time constant of the hoist's speed loop", 1e-3, 10.0),
+    ParamSpec("v_hoist_max", 0.5, "m/s", "hoist rope-speed limit (command saturation)",
+              0.0, 5.0, min_open=True),
+    *(s for drive in FRICTION_DRIVES
+      for s in friction_param_specs(drive, *_FRICTION_DEFAULTS[drive])),
+    ParamSpec("friction_hoist_coulomb", 300.0, "N",
+              "Coulomb friction of the hoist, acting against its speed loop", 0.0, 1e5),
+    ParamSpec("friction_hoist_viscous", 1000.0, "N/(m/s)",
+              "viscous friction of the hoist, acting against its speed loop", 0.0, 1e6),
+    ParamSpec("hoist_speed_stiffness", 2.0e5, "N/(m/s)",
+              "hoist speed-loop stiffness: drive force per unit rope-speed error "
+              "(friction / stiffness = speed droop)", 1e2, 1e9),
+    ParamSpec("friction_v_smooth", 1e-3, "m/s",
+              "smoothing velocity of the friction sign function (tanh(v/v_smooth))",
+              1e-5, 1.0),
+    ParamSpec("friction_scale", 1.0, "1", "factor on every friction force (Monte-Carlo sweeps)",
+              0.0, 10.0),
+    ParamSpec("noise_seed", 0.0, "1", "seed of the sensor-noise generator (integer)",
+              0.0, 4294967295.0),
+    ParamSpec("noise_std_position", 0.0, "m", "std of the noise on measured positions "
+              "(y_trolley, x_bridge_right/left, l_rope)", 0.0, 0.1),
+    ParamSpec("noise_std_velocity", 0.0, "m/s", "std of the noise on measured velocities "
+              "(v_trolley, v_bridge_right/left, v_rope)", 0.0, 1.0),
+    ParamSpec("noise_std_angle", 0.0, "rad", "std of the noise on measured rope angles",
+              0.0, 0.1),
+    ParamSpec("noise_std_rate", 0.0, "rad/s", "std of the noise on measured rope-angle rates",
+              0.0, 1.0),
+    ParamSpec("noise_std_force", 0.0, "N", "std of the noise on the measured rope force",
+              0.0, 1e4),
+    ParamSpec("quantisation_position", 0.0, "m",
+              "quantisation step of measured positions (0 = none)", 0.0, 0.1),
+    ParamSpec("quantisation_angle", 0.0, "rad",
+              "quantisation step of measured rope angles (0 = none)", 0.0, 0.1),
+    ParamSpec("load_change_time", 1e9, "s",
+              "time at which the load mass jumps to m_load_after (default: never)", 0.0, 1e12),
+    ParamSpec("m_load_after", 2100.0, "kg", "load mass after load_change_time", 100.0, 5100.0),
+    ParamSpec("y_stop_margin", 0.05, "m", "end stops of the trolley at ±(l_bridge/2 − margin)",
+              0.0, 10.0),
+    ParamSpec("l_rope_min", 0.3, "m", "shortest rope length (hook at the upper limit)",
+              0.05, 100.0),
+    ParamSpec("l_rope_max", 5.5, "m", "longest rope length (hook at the lower limit)",
+              0.05, 100.0),
+    ParamSpec("skew_max", 0.05, "m", "largest allowed bridge skew |x_bridge_left − "
+              "x_bridge_right|", 0.0, 10.0, min_open=True),
+    ParamSpec("x_min", 0.0, "m", "runway start (end buffer) for both bridge drives",
+              -1e4, 1e4),
+    ParamSpec("x_max", 30.0, "m", "runway end (end buffer) for both bridge drives",
+              -1e4, 1e4),
+    ParamSpec("max_substep", 1e-3, "s", "largest internal RK4 step", 0.0, 0.1, min_open=True),
+)
+
+PLANT_INPUTS: tuple[VarSpec, ...] = (
+    VarSpec("F_trolley", "N", "trolley drive force"),
+    VarSpec("F_bridge_right", "N", "bridge drive force at the right drive (y = -l_bridge/2)"),
+    VarSpec("F_bridge_left", "N", "bridge drive force at the left drive (y = +l_bridge/2)"),
+    VarSpec("v_hoist_ref", "m/s", "hoist rope-speed command (positive pays rope out)"),
+)
+
+PLANT_OUTPUTS: tuple[VarSpec, ...] = (
+    VarSpec("y_trolley", "m", "trolley position on the bridge (measured)"),
+    VarSpec("v_trolley", "m/s", "trolley velocity (measured)"),
+    VarSpec("x_bridge_right", "m", "bridge position at the right drive (measured)"),
+    VarSpec("x_bridge_left", "m", "bridge position at the left drive (measured)"),
+    VarSpec("v_bridge_right", "m/s", "bridge velocity at the right drive (measured)"),
+    VarSpec("v_bridge_left", "m/s", "bridge velocity at the left drive (measured)"),
+    VarSpec("l_rope", "m", "rope length (measured)"),
+    VarSpec("v_rope", "m/s", "rope length rate (measured)"),
+    VarSpec("phi_x", "rad", "rope angle phi_x (measured)"),
+    VarSpec("phi_y", "rad", "rope angle phi_y (measured)"),
+    VarSpec("omega_x", "rad/s", "rate of phi_x (measured)"),
+    VarSpec("omega_y", "rad/s", "rate of phi_y (measured)"),
+    VarSpec("F_rope", "N", "rope force at the load cell (measured)"),
+    VarSpec("x_trolley", "m", "trolley x position, eq. (26) of the measured positions"),
+    VarSpec("x_load", "m", "true load position x (for evaluation, not for feedback)"),
+    VarSpec("y_load", "m", "true load position y (for evaluation, not for feedback)"),
+    VarSpec("z_load", "m", "true load position z (for evaluation, not for feedback)"),
+)
+
+#: A drive force beyond this is a broken signal, not a command [N].
+F_ABS_LIMIT = 1e7
+#: A hoist speed command beyond this is a broken signal [m/s] (v_hoist_max saturates below).
+V_HOIST_REF_ABS_LIMIT = 10.0
+#: Rope angles beyond this are outside what the model and the crane can represent [rad].
+ANGLE_LIMIT = 1.3
+
+# Index of each state in the integrator's state list.
+_XR, _XL, _Y, _PX, _PY, _VR, _VL, _VY, _WX, _WY, _L, _LD = range(12)
+#: Measured outputs that get noise: (name, noise std parameter, quantisation parameter).
+_MEASURED: tuple[tuple[str, str, str | None], ...] = (
+    ("y_trolley", "noise_std_position", "quantisation_position"),
+    ("v_trolley", "noise_std_velocity", None),
+    ("x_bridge_right", "noise_std_position", "quantisation_position"),
+    ("x_bridge_left", "noise_std_position", "quantisation_position"),
+    ("v_bridge_right", "noise_std_velocity", None),
+    ("v_bridge_left", "noise_std_velocity", None),
+    ("l_rope", "noise_std_position", "quantisation_position"),
+    ("v_rope", "noise_std_velocity", None),
+    ("phi_x", "noise_std_angle", "quantisation_angle"),
+    ("phi_y", "noise_std_angle", "quantisation_angle"),
+    ("omega_x", "noise_std_rate", None),
+    ("omega_y", "noise_std_rate", None),
+    ("F_rope", "noise_std_force", None),
+)
+
+
+def _ldl_solve5(m11: float, m12: float, m13: float, m14: float, m15: float,
+                m22: float, m23: float, m24: float, m25: float,
+                m33: float, m34: float, m35: float, m44: float, m55: float,
+                b1: float, b2: float, b3: float, b4: float, b5: float,
+                ) -> tuple[float, float, float, float, float]:
+    """Solve ``M x = b`` for the symmetric positive definite 5x5 plant mass matrix.
+
+    ``M45 = 0`` for this plant. Written out as an LDLᵀ factorisation on floats because it
+    is about 5x cheaper than building an array for ``numpy.linalg.solve`` (profiled), and
+    this runs four times per RK4 substep.
+    """
+    d1 = m11
+    l21 = m12 / d1
+    l31 = m13 / d1
+    l41 = m14 / d1
+    l51 = m15 / d1
+    d2 = m22 - l21 * m12
+    l32 = (m23 - l31 * m12) / d2
+    l42 = (m24 - l41 * m12) / d2
+    l52 = (m25 - l51 * m12) / d2
+    d3 = m33 - l31 * m13 - l32 * l32 * d2
+    l43 = (m34 - l41 * m13 - l42 * l32 * d2) / d3
+    l53 = (m35 - l51 * m13 - l52 * l32 * d2) / d3
+    d4 = m44 - l41 * m14 - l42 * l42 * d2 - l43 * l43 * d3
+    l54 = (-l51 * m14 - l52 * l42 * d2 - l53 * l43 * d3) / d4
+    d5 = m55 - l51 * m15 - l52 * l52 * d2 - l53 * l53 * d3 - l54 * l54 * d4
+    z2 = b2 - l21 * b1
+    z3 = b3 - l31 * b1 - l32 * z2
+    z4 = b4 - l41 * b1 - l42 * z2 - l43 * z3
+    z5 = b5 - l51 * b1 - l52 * z2 - l53 * z3 - l54 * z4
+    x5 = z5 / d5
+    x4 = z4 / d4 - l54 * x5
+    x3 = z3 / d3 - l43 * x4 - l53 * x5
+    x2 = z2 / d2 - l32 * x3 - l42 * x4 - l52 * x5
+    x1 = b1 / d1 - l21 * x2 - l31 * x3 - l41 * x4 - l51 * x5
+    return x1, x2, x3, x4, x5
+
+
+class CranePlantModel:
+    """Overhead crane plant (see the module docstring for the equations).
+
+    Args:
+        **params: Values for :data:`PLANT_PARAMS` (SI units); others keep their defaults.
+
+    Raises:
+        ParameterError: A value out of its range, or an inconsistent combination (initial
+            trolley position beyond the end stops, rope length outside the hook limits,
+            bridge outside the runway, ...).
+    """
+
+    def __init__(self, **params: float) -> None:
+        p = validate(PLANT_PARAMS, params, owner="CranePlant")
+        self.params = p
+        self._check_consistency(p)
+        self.m_t = p["m_trolley"]
+        self.m_b = p["m_bridge"]
+        self.m_l = p["m_load"]
+        self.L = p["l_bridge"]
+        self.g = p["g"]
+        self.T_h = p["T_hoist"]
+        self.v_hoist_max = p["v_hoist_max"]
+        self.k_h = p["hoist_speed_stiffness"]
+        s = p["friction_scale"]
+        ve = p["friction_v_smooth"]
+        # (Coulomb, viscous, Stribeck, v_Stribeck, v_smooth, scale) per drive
+        self._fr = tuple(
+            (p[f"friction_{d}_coulomb"], p[f"friction_{d}_viscous"], p[f"friction_{d}_stribeck"],
+             p[f"friction_{d}_v_stribeck"], ve, s)
+            for d in FRICTION_DRIVES)
+        self._fh = (p["friction_hoist_coulomb"], p["friction_hoist_viscous"], 0.0, 1.0, ve, s)
+        self.y_stop = 0.5 * self.L - p["y_stop_margin"]
+        self.l_min = p["l_rope_min"]
+        self.l_max = p["l_rope_max"]
+        self.skew_max = p["skew_max"]
+        self.x_min = p["x_min"]
+        self.x_max = p["x_max"]
+        self.t_change = p["load_change_time"]
+        self.m_load_after = p["m_load_after"]
+        self.load_changed = False
+        #: Internal RK4 step bound [s]: max_substep, tightened by the friction's stiffness.
+        self.h_stable = self._stable_step()
+        self.max_substep = min(p["max_substep"], self.h_stable)
+
+        self._noise_std = [p[std] for _, std, _ in _MEASURED]
+        self._quant = [p[q] if q else 0.0 for _, _, q in _MEASURED]
+        self._noisy = any(v > 0.0 for v in self._noise_std)
+        self._quantised = any(v > 0.0 for v in self._quant)
+        self.rng = np.random.default_rng(int(p["noise_seed"]))
+
+        x0 = p["x_bridge0"]
+        self.x = [x0, x0, p["y_trolley0"], p["phi_x0"], p["phi_y0"],
+                  0.0, 0.0, 0.0, 0.0, 0.0, p["l_rope0"], 0.0]
+        self.t = 0.0
+        self._inputs = (0.0, 0.0, 0.0, 0.0)
+        self._out: dict[str, float] = {}
+        self._update_outputs()
+
+    # -- construction helpers -----------------------------------------------------------
+
+    @staticmethod
+    def _check_consistency(p: dict[str, float]) -> None:
+        half = 0.5 * p["l_bridge"]
+        if p["y_stop_margin"] >= half:
+            raise ParameterError(
+                f"parameter 'y_stop_margin' = {p['y_stop_margin']:g} m must be below half the "
+                f"bridge span l_bridge/2 = {half:g} m; allowed range [0, {half:g}) m")
+        y_stop = half - p["y_stop_margin"]
+        if abs(p["y_trolley0"]) > y_stop:
+            raise ParameterError(
+                f"parameter 'y_trolley0' = {p['y_trolley0']:g} m puts the trolley beyond its end "
+                f"stops; allowed range [{-y_stop:g}, {y_stop:g}] m (±(l_bridge/2 − "
+                f"y_stop_margin))")
+        if not p["l_rope_min"] < p["l_rope_max"]:
+            raise ParameterError(
+                f"parameter 'l_rope_max' = {p['l_rope_max']:g} m must exceed l_rope_min = "
+                f"{p['l_rope_min']:g} m; allowed range ({p['l_rope_min']:g}, 100] m")
+        if not p["l_rope_min"] <= p["l_rope0"] <= p["l_rope_max"]:
+            raise ParameterError(
+                f"parameter 'l_rope0' = {p['l_rope0']:g} m is outside the hook limits; allowed "
+                f"range [{p['l_rope_min']:g}, {p['l_rope_max']:g}] m (l_rope_min, l_rope_max)")
+        if not p["x_min"] < p["x_max"]:
+            raise ParameterError(
+                f"parameter 'x_max' = {p['x_max']:g} m must exceed x_min = {p['x_min']:g} m; "
+                f"allowed range ({p['x_min']:g}, 1e4] m")
+        if not p["x_min"] <= p["x_bridge0"] <= p["x_max"]:
+            raise ParameterError(
+                f"parameter 'x_bridge0' = {p['x_bridge0']:g} m is outside the runway; allowed "
+                f"range [{p['x_min']:g}, {p['x_max']:g}] m (x_min, x_max)")
+        if p["noise_seed"] != math.floor(p["noise_seed"]):
+            raise ParameterError(
+                f"parameter 'noise_seed' = {p['noise_seed']!r} must be an integer; allowed "
+                f"range [0, 4294967295]")
+
+    def _stable_step(self) -> float:
+        """RK4 step [s] that keeps the stiff near-rest friction modes stable.
+
+        The smoothed friction acts near ``v = 0`` like a damper ``C = diag(dF/dv|_0)`` on
+        (x_br, x_bl, y); the fastest mode decays at ``λ = max eig(M⁻¹ C)``. RK4 is stable for
+        real ``−λh`` down to −2.78; ``2/λ`` keeps a margin. The hoist's speed loop adds
+        ``λ_h = (1 + dF_h/dv|_0 / k_h)/T_h``. Evaluated over the trolley range, both load
+        masses and the rope-length range (the apparent masses barely depend on them).
+        """
+        slopes = [friction_slope_max(c, v, st, ve, s) for c, v, st, _, ve, s in self._fr]
+        if max(slopes) <= 0.0:
+            lam = 0.0
+        else:
+            C = np.diag(slopes + [0.0, 0.0])
+            lam = 0.0
+            for m_l in (self.m_l, self.params["m_load_after"]):
+                for y in (-self.y_stop, 0.0, self.y_stop):
+                    for ln in (self.l_min, self.l_max):
+                        M = self._mass_matrix(y, 0.0, 0.0, 0.0, ln, m_l)
+                        lam = max(lam, float(np.max(np.linalg.eigvals(
+                            np.linalg.solve(M, C)).real)))
+        c, v, st, _, ve, s = self._fh
+        lam = max(lam, (1.0 + friction_slope_max(c, v, st, ve, s) / self.k_h) / self.T_h)
+        return 2.0 / lam
+
+    def _mass_matrix(self, y: float, d: float, px: float, py: float, ln: float,
+                     m_l: float) -> np.ndarray:
+        """Mass matrix M(q, l) as an array (for analysis; the integrator inlines it)."""
+        a = 0.5 - y / self.L
+        b = 0.5 + y / self.L
+        dL = d / self.L
+        sx, cx, sy, cy = math.sin(px), math.cos(px), math.sin(py), math.cos(py)
+        mT = self.m_t + m_l
+        mb = self.m_b
+        M = np.array([
+            [mb / 3 + mT * a * a, mb / 6 + mT * a * b, mT * a * dL, m_l * a * ln * cx * cy,
+             -m_l * a * ln * sx * sy],
+            [0.0, mb / 3 + mT * b * b, mT * b * dL, m_l * b * ln * cx * cy,
+             -m_l * b * ln * sx * sy],
+            [0.0, 0.0, mT * (dL * dL + 1.0), m_l * dL * ln * cx * cy,
+             m_l * ln * (cy - dL * sx * sy)],
+            [0.0, 0.0, 0.0, m_l * ln * ln * cy * cy, 0.0],
+            [0.0, 0.0, 0.0, 0.0, m_l * ln * ln],
+        ])
+        return np.triu(M) + np.triu(M, 1).T
+
+    def mass_matrix(self) -> np.ndarray:
+        """M(q, l) [kg, kg·m, kg·m²] at the current state, order [x_br, x_bl, y, φx, φy]."""
+        x = self.x
+        return self._mass_matrix(x[_Y], x[_XL] - x[_XR], x[_PX], x[_PY], x[_L], self.m_l)
+
+    # -- dynamics -----------------------------------------------------------------------
+
+    def _deriv(self, x: list[float], Fr: float, Fl: float, Ft: float, v_cmd: float,
+               want_tension: bool = False) -> list[float]:
+        """State derivative; with ``want_tension`` also the rope force [N] (appended)."""
+        xr, xl, y, px, py, vr, vl, vy, wx, wy, ln, ld = x
+        m_t = self.m_t
+        m_l = self.m_l
+        iL = 1.0 / self.L
+        a = 0.5 - y * iL
+        b = 0.5 + y * iL
+        dL = (xl - xr) * iL
+        sx = math.sin(px)
+        cx = math.cos(px)
+        sy = math.sin(py)
+        cy = math.cos(py)
+        cxcy = cx * cy
+        sxcy = sx * cy
+        sxsy = sx * sy
+        cxsy = cx * sy
+
+        fr_t, fr_r, fr_l = self._fr
+        fh = self._fh
+        ldd = (v_cmd - ld - friction_force(ld, *fh) / self.k_h) / self.T_h
+
+        # Acceleration terms that do not multiply q̈ (β), gravity moved into r_z.
+        bTx = 2.0 * vy * (vl - vr) * iL
+        w2 = wx * wx + wy * wy
+        wxy2 = 2.0 * wx * wy
+        rx = (bTx - ln * (sxcy * w2 + cxsy * wxy2) + 2.0 * ld * (cxcy * wx - sxsy * wy)
+              + ldd * sxcy)
+        ry = -ln * sy * wy * wy + 2.0 * ld * cy * wy + ldd * sy
+        rz = (ln * (cxcy * w2 - sxsy * wxy2) + 2.0 * ld * (sxcy * wx + cxsy * wy)
+              - ldd * cxcy + self.g)
+        hx = m_t * bTx + m_l * rx
+        f1 = Fr - friction_force(vr, *fr_r) - a * hx
+        f2 = Fl - friction_force(vl, *fr_l) - b * hx
+        f3 = Ft - friction_force(vy, *fr_t) - dL * hx - m_l * ry
+        mll = m_l * ln
+        f4 = -mll * cy * (cx * rx + sx * rz)
+        f5 = -mll * (-sxsy * rx + cy * ry + cxsy * rz)
+
+        mT = m_t + m_l
+        mb3 = self.m_b / 3.0
+        mT_a = mT * a
+        mT_b = mT * b
+        mlc = mll * cxcy
+        mls = -mll * sxsy
+        q1, q2, q3, q4, q5 = _ldl_solve5(
+            mb3 + mT_a * a, 0.5 * mb3 + mT_a * b, mT_a * dL, a * mlc, a * mls,
+            mb3 + mT_b * b, mT_b * dL, b * mlc, b * mls,
+            mT * (dL * dL + 1.0), dL * mlc, dL * mls + mll * cy,
+            mll * ln * cy * cy, mll * ln,
+            f1, f2, f3, f4, f5)
+        dx = [vr, vl, vy, wx, wy, q1, q2, q3, q4, q5, ld, ldd]
+        if want_tension:
+            # T = -m_l (J_l q̈ + r)·e; the angle columns of J_l are orthogonal to e.
+            axe = (a * q1 + b * q2 + dL * q3) * sxcy + q3 * sy
+            dx.append(-m_l * (axe + rx * sxcy + ry * sy - rz * cxcy))
+        return dx
+
+    def _rk4(self, x: list[float], h: float, Fr: float, Fl: float, Ft: float,
+             v_cmd: float) -> list[float]:
+        f = self._deriv
+        k1 = f(x, Fr, Fl, Ft, v_cmd)
+        hh = 0.5 * h
+        k2 = f([xi + hh * ki for xi, ki in zip(x, k1, strict=True)], Fr, Fl, Ft, v_cmd)
+        k3 = f([xi + hh * ki for xi, ki in zip(x, k2, strict=True)], Fr, Fl, Ft, v_cmd)
+        k4 = f([xi + h * ki for xi, ki in zip(x, k3, strict=True)], Fr, Fl, Ft, v_cmd)
+        h6 = h / 6.0
+        return [xi + h6 * (a + 2.0 * (b + c) + d)
+                for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)]
+
+    def _check_workspace(self, x: list[float], t: float) -> None:
+        y = x[_Y]
+        if abs(y) > self.y_stop:
+            raise WorkspaceLimitError(
+                f"trolley hit its end stop: y_trolley = {y:.6g} m outside "
+                f"[{-self.y_stop:g}, {self.y_stop:g}] m at t = {t:.6g} s")
+        ln = x[_L]
+        if not self.l_min <= ln <= self.l_max:
+            raise WorkspaceLimitError(
+                f"rope length l_rope = {ln:.6g} m outside the hook limits "
+                f"[{self.l_min:g}, {self.l_max:g}] m at t = {t:.6g} s")
+        skew = x[_XL] - x[_XR]
+        if abs(skew) > self.skew_max:
+            raise WorkspaceLimitError(
+                f"bridge skew x_bridge_left - x_bridge_right = {skew:.6g} m beyond skew_max "
+                f"±{self.skew_max:g} m at t = {t:.6g} s")
+        for name, xv in (("x_bridge_right", x[_XR]), ("x_bridge_left", x[_XL])):
+            if not self.x_min <= xv <= self.x_max:
+                raise WorkspaceLimitError(
+                    f"bridge left the runway: {name} = {xv:.6g} m outside "
+                    f"[{self.x_min:g}, {self.x_max:g}] m at t = {t:.6g} s")
+        for name, ang in (("phi_x", x[_PX]), ("phi_y", x[_PY])):
+            if not abs(ang) <= ANGLE_LIMIT:  # also catches NaN from a diverged state
+                raise WorkspaceLimitError(
+                    f"rope angle {name} = {ang:.6g} rad beyond ±{ANGLE_LIMIT:g} rad at "
+                    f"t = {t:.6g} s")
+
+    def _integrate(self, t: float, h: float, Fr: float, Fl: float, Ft: float,
+                   v_cmd: float) -> None:
+        n = max(1, math.ceil(h / self.max_substep - 1e-9))
+        hs = h / n
+        x = self.x
+        for i in range(n):
+            x = self._rk4(x, hs, Fr, Fl, Ft, v_cmd)
+            self._check_workspace(x, t + (i + 1) * hs)
+            self.x = x
+
+    def step(self, t: float, h: float, F_trolley: float, F_bridge_right: float,
+             F_bridge_left: float, v_hoist_ref: float) -> None:
+        """Integrate from ``t`` to ``t + h`` [s] with the inputs held constant.
+
+        Args:
+            t: Start time of the step [s].
+            h: Step size [s], > 0.
+            F_trolley: Trolley drive force [N].
+            F_bridge_right: Right bridge drive force [N].
+            F_bridge_left: Left bridge drive force [N].
+            v_hoist_ref: Hoist rope-speed command [m/s], positive pays out; saturated at
+                ``±v_hoist_max``.
+
+        Raises:
+            InputError: A non-finite input, ``|F| > 1e7 N`` or ``|v_hoist_ref| > 10 m/s``,
+                or a bad step size.
+            WorkspaceLimitError: End stop, rope length, skew, runway or rope angle limit hit
+                (the message names the time of the substep where it happened).
+        """
+        for name, val, lim, unit in (("F_trolley", F_trolley, F_ABS_LIMIT, "N"),
+                                     ("F_bridge_right", F_bridge_right, F_ABS_LIMIT, "N"),
+                                     ("F_bridge_left", F_bridge_left, F_ABS_LIMIT, "N"),
+                                     ("v_hoist_ref", v_hoist_ref, V_HOIST_REF_ABS_LIMIT,
+                                      "m/s")):
+            if not (math.isfinite(val) and abs(val) <= lim):
+                raise InputError(f"input '{name}' = {val!r} {unit} at t = {t:.6g} s is outside "
+                                 f"[-{lim:g}, {lim:g}] {unit}")
+        if not (math.isfinite(h) and h > 0.0):
+            raise InputError(f"step size h = {h!r} s at t = {t:.6g} s must be finite and > 0")
+        Fr, Fl, Ft = float(F_bridge_right), float(F_bridge_left), float(F_trolley)
+        v_cmd = max(-self.v_hoist_max, min(self.v_hoist_max, float(v_hoist_ref)))
+        t_end = t + h
+        if not self.load_changed and self.t_change < t_end:
+            if self.t_change > t:
+                self._integrate(t, self.t_change - t, Fr, Fl, Ft, v_cmd)
+                t, h = self.t_change, t_end - self.t_change
+            # Generalised velocities stay as they are: the hook keeps its velocity.
+            self.m_l = self.m_load_after
+            self.load_changed = True
+        self._integrate(t, h, Fr, Fl, Ft, v_cmd)
+        self.t = t_end
+        self._inputs = (Fr, Fl, Ft, v_cmd)
+        self._update_outputs()
+
+    # -- outputs ------------------------------------------------------------------------
+
+    def rope_force(self) -> float:
+        """Rope force T [N] at the current state with the last inputs: ``m_l (g⃗ − a_l)·e``."""
+        return self._deriv(self.x, *self._inputs, want_tension=True)[-1]
+
+    def _update_outputs(self) -> None:
+        x = self.x
+        xr, xl, y, px, py, vr, vl, vy, wx, wy, ln, ld = x
+        meas = [y, vy, xr, xl, vr, vl, ln, ld, px, py, wx, wy, self.rope_force()]
+        if self._noisy:
+            e = self.rng.standard_normal(len(meas))
+            meas = [m + s * ei for m, s, ei in zip(meas, self._noise_std, e, strict=True)]
+        if self._quantised:
+            meas = [round(m / q) * q if q > 0.0 else m
+                    for m, q in zip(meas, self._quant, strict=True)]
+        out = {name: float(v) for (name, _, _), v in zip(_MEASURED, meas, strict=True)}
+        ym, xrm, xlm = out["y_trolley"], out["x_bridge_right"], out["x_bridge_left"]
+        out["x_trolley"] = xrm + (xlm - xrm) * (0.5 + ym / self.L)
+        sx, cx, sy, cy = math.sin(px), math.cos(px), math.sin(py), math.cos(py)
+        out["x_load"] = xr + (xl - xr) * (0.5 + y / self.L) + ln * sx * cy
+        out["y_load"] = y + ln * sy
+        out["z_load"] = -ln * cx * cy
+        self._out = out
+
+    def outputs(self) -> dict[str, float]:
+        """Every output of :data:`PLANT_OUTPUTS` after the last step (units as declared)."""
+        return dict(self._out)
+
+    def energy(self) -> float:
+        """Total mechanical energy [J]: kinetic energy plus ``m_l g z_load`` (z = 0 at the
+        suspension point; bridge and trolley move horizontally)."""
+        xr, xl, y, px, py, vr, vl, vy, wx, wy, ln, ld = self.x
+        a = 0.5 - y / self.L
+        b = 0.5 + y / self.L
+        dL = (xl - xr) / self.L
+        sx, cx, sy, cy = math.sin(px), math.cos(px), math.sin(py), math.cos(py)
+        vc = 0.5 * (vr + vl)
+        vd = vl - vr
+        vtx = a * vr + b * vl + dL * vy
+        vlx = vtx + ln * (cx * cy * wx - sx * sy * wy) + ld * sx * cy
+        vly = vy + ln * cy * wy + ld * sy
+        vlz = ln * (sx * cy * wx + cx * sy * wy) - ld * cx * cy
+        ke = (0.5 * self.m_b * (vc * vc + vd * vd / 12.0) + 0.5 * self.m_t * (vtx * vtx + vy * vy)
+              + 0.5 * self.m_l * (vlx * vlx + vly * vly + vlz * vlz))
+        return ke - self.m_l * self.g * ln * cx * cy
+
+    # -- state --------------------------------------------------------------------------
+
+    def get_state(self) -> dict[str, Any]:
+        """Hidden state as plain JSON-able values (including the noise RNG)."""
+        return {
+            "t": self.t,
+            "x": list(self.x),
+            "m_load": self.m_l,
+            "load_changed": self.load_changed,
+            "inputs": list(self._inputs),
+            "outputs": dict(self._out),
+            "rng": self.rng.bit_generator.state,
+        }
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`get_state` returned (bit-exact)."""
+        self.t = float(state["t"])
+        self.x = [float(v) for v in state["x"]]
+        self.m_l = float(state["m_load"])
+        self.load_changed = bool(state["load_changed"])
+        Fr, Fl, Ft, v = (float(v) for v in state["inputs"])
+        self._inputs = (Fr, Fl, Ft, v)
+        self._out = {k: float(v) for k, v in state["outputs"].items()}
+        self.rng.bit_generator.state = state["rng"]
