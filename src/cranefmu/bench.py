@@ -1,0 +1,464 @@
+"""Benchmarks of the co-simulation (``cranefmu bench``): prints figures, asserts nothing.
+
+Measured in one run, for a scenario config (default ``sim_configs/reference_xyz.toml``):
+
+* **doStep cost per FMU**: wall time inside each instance's ``fmi2DoStep`` per
+  communication step, and inside its ``fmi2Get*/fmi2Set*`` calls, through fmpy's ctypes
+  bindings as the master calls them.
+* **master overhead**: ``(T_wall - T_fmu) / T_wall``, where ``T_fmu`` is the time spent inside
+  every FMI call (instantiate ... free) and ``T_wall`` the wall time of
+  :func:`cranefmu.master.simulate_system`. The timing wrappers' own cost is measured against
+  an empty callable and removed from ``T_wall``.
+* **real-time factor** ``RTF = simulated time / wall time`` at each communication step asked
+  for (default 1 ms and 5 ms), without timing wrappers.
+* **libcosimpy**: the same system run by libcosim (through :mod:`cranefmu.osp` when
+  present), as ``wall_libcosim / wall_ours``.
+* **floor**: the same system and master loop over trivial pythonfmu FMUs with the same
+  variables that do no work (built in a temporary folder), i.e. the cost of pythonfmu +
+  fmpy + master alone.
+* **sweep throughput**: a small sweep with 1 and with 2 local worker processes
+  (variants per second and their ratio).
+* optionally a cProfile listing of one run (``--profile``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from .errors import CraneError
+
+DEFAULT_CONFIG = Path("sim_configs/reference_xyz.toml")
+
+
+# -- timing of FMI calls ---------------------------------------------------------------------
+
+
+class CallTimes:
+    """Accumulated wall time (s) and call count per instance and call kind."""
+
+    def __init__(self) -> None:
+        self.acc: dict[tuple[str, str], list[float]] = {}
+
+    def slot(self, inst: str, kind: str) -> list[float]:
+        """The ``[seconds, calls]`` accumulator of one instance and kind."""
+        return self.acc.setdefault((inst, kind), [0.0, 0])
+
+    def total(self, kind: str | None = None) -> float:
+        """Seconds inside FMI calls (of one kind, or all)."""
+        return sum(v[0] for (_, k), v in self.acc.items() if kind is None or k == kind)
+
+    def calls(self) -> int:
+        """Number of timed calls."""
+        return int(sum(v[1] for v in self.acc.values()))
+
+
+def _timed(fn: Callable[..., Any], acc: list[float]) -> Callable[..., Any]:
+    pc = time.perf_counter
+
+    def call(*args: Any) -> Any:
+        t0 = pc()
+        r = fn(*args)
+        acc[0] += pc() - t0
+        acc[1] += 1
+        return r
+    return call
+
+
+def wrapper_cost(n: int = 200_000) -> tuple[float, float]:
+    """What one timing wrapper adds to a call, in s: ``(to the wall time, to the timed
+    interval)``, measured around an empty callable (best of three)."""
+    acc = [0.0, 0]
+
+    def nop(*a: Any) -> int:
+        return 0
+    w = _timed(nop, acc)
+    pc = time.perf_counter
+    best = (math.inf, math.inf)
+    for _ in range(3):
+        t0 = pc()
+        for _ in range(n):
+            nop(1, 2, 3, 4)
+        t_plain = pc() - t0
+        acc[0] = 0.0
+        t0 = pc()
+        for _ in range(n):
+            w(1, 2, 3, 4)
+        t_wrapped = pc() - t0
+        best = min(best, ((t_wrapped - t_plain) / n, max(0.0, (acc[0] - t_plain) / n)))
+    return max(0.0, best[0]), best[1]
+
+
+@contextlib.contextmanager
+def timed_master(times: CallTimes) -> Iterator[None]:
+    """Within the block, every FMI call made by :mod:`cranefmu.master` is timed into ``times``.
+
+    The master's ``_Slave`` class is replaced by a subclass whose ctypes entry points are
+    wrapped; nothing in the master changes otherwise.
+    """
+    from . import master
+
+    base = master._Slave
+
+    class _TimedSlave(base):  # type: ignore[misc, valid-type]
+        def __init__(self, spec: Any, md: Any, unzipdir: str) -> None:
+            super().__init__(spec, md, unzipdir)
+            n = spec.name
+            self._do_step = _timed(self._do_step, times.slot(n, "doStep"))
+            self._get = {k: _timed(f, times.slot(n, "get")) for k, f in self._get.items()}
+            self._set = {k: _timed(f, times.slot(n, "set")) for k, f in self._set.items()}
+
+        def _setup(self, what: str, fn: Callable[..., Any], *args: Any) -> Any:
+            acc = times.slot(self.name, "setup")
+            t0 = time.perf_counter()
+            try:
+                return fn(*args)
+            finally:
+                acc[0] += time.perf_counter() - t0
+                acc[1] += 1
+
+        def instantiate(self, start: float, stop: float) -> None:
+            self._setup("instantiate", super().instantiate, start, stop)
+
+        def set_parameters(self) -> None:
+            self._setup("parameters", super().set_parameters)
+
+        def enter_init(self) -> None:
+            self._setup("enter_init", super().enter_init)
+
+        def exit_init(self) -> None:
+            self._setup("exit_init", super().exit_init)
+
+        def close(self) -> None:
+            self._setup("close", super().close)
+
+    master._Slave = _TimedSlave
+    try:
+        yield
+    finally:
+        master._Slave = base
+
+
+# -- systems ---------------------------------------------------------------------------------
+
+
+def load_system(config: Path, step: float | None = None, stop: float | None = None) -> Any:
+    """The master :class:`~cranefmu.master.System` of a scenario config, with optional step
+    (s) and stop time (s); recording is reduced to the first output to keep it out of the
+    figures."""
+    from .config import load_config
+
+    system = load_config(config).system
+    changes: dict[str, Any] = {}
+    if step is not None:
+        changes["step"] = step
+    if stop is not None:
+        changes["stop"] = system.start + round((stop - system.start) / (step or system.step)) * (
+            step or system.step)
+    return replace(system, **changes)
+
+
+_TRIVIAL_TEMPLATE = '''"""Trivial stand-in for {model}: same variables, no work (bench floor)."""
+import ctypes as _ctypes
+
+# Same pythonfmu 0.7.0 reference-count compensation as cranefmu.build's entry modules.
+_ctypes.pythonapi.Py_IncRef(_ctypes.py_object(globals()))
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String  # noqa: E402
+from pythonfmu.enums import Fmi2Initial  # noqa: E402
+
+PARAMS = {params!r}
+STRINGS = {strings!r}
+INPUTS = {inputs!r}
+OUTPUTS = {outputs!r}
+
+
+class {cls}(Fmi2Slave):
+    """Declares {model}'s variables; do_step does nothing."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        for n, v in PARAMS.items():
+            setattr(self, n, v)
+            self.register_variable(Real(n, causality=Fmi2Causality.parameter,
+                                        variability=Fmi2Variability.tunable), nested=False)
+        for n, v in STRINGS.items():
+            setattr(self, n, v)
+            self.register_variable(String(n, causality=Fmi2Causality.parameter,
+                                          variability=Fmi2Variability.fixed), nested=False)
+        for n in INPUTS:
+            setattr(self, n, 0.0)
+            self.register_variable(Real(n, causality=Fmi2Causality.input,
+                                        variability=Fmi2Variability.continuous), nested=False)
+        for n in OUTPUTS:
+            setattr(self, n, 0.0)
+            self.register_variable(Real(n, causality=Fmi2Causality.output,
+                                        variability=Fmi2Variability.continuous,
+                                        initial=Fmi2Initial.exact), nested=False)
+
+    def do_step(self, current_time, step_size):
+        return True
+'''
+
+
+def trivial_system(system: Any, out_dir: Path) -> Any:
+    """``system`` with every FMU replaced by a trivial pythonfmu FMU of the same variables.
+
+    Args:
+        system: A master System.
+        out_dir: Folder for the generated sources and FMUs.
+    """
+    from fmpy import read_model_description
+    out_dir.mkdir(parents=True, exist_ok=True)
+    built: dict[str, Path] = {}
+    fmus = []
+    for f in system.fmus:
+        key = str(Path(f.path).resolve())
+        if key not in built:
+            md = read_model_description(key)
+            model = md.coSimulation.modelIdentifier
+            cls = f"Trivial{model}"
+            real = [v for v in md.modelVariables if v.type == "Real"]
+            src = _TRIVIAL_TEMPLATE.format(
+                model=model, cls=cls,
+                params={v.name: float(v.start or 0.0) for v in real
+                        if v.causality == "parameter"},
+                strings={v.name: str(v.start or "") for v in md.modelVariables
+                         if v.type == "String" and v.causality == "parameter"},
+                inputs=[v.name for v in real if v.causality == "input"],
+                outputs=[v.name for v in real if v.causality == "output"])
+            script = out_dir / f"{cls}.py"
+            script.write_text(src)
+            # A separate process: after an FMU ran here, "pythonfmu" in sys.modules may be an
+            # FMU's bundled copy, which lacks the builder's binaries.
+            dest = out_dir / f"{cls}.fmu"
+            subprocess.run(
+                [sys.executable, "-c",
+                 "import sys; from pythonfmu.builder import FmuBuilder; "
+                 "FmuBuilder.build_FMU(sys.argv[1], dest=sys.argv[2])", str(script), str(dest)],
+                check=True, capture_output=True, cwd=out_dir)
+            built[key] = dest
+        fmus.append(replace(f, path=built[key]))
+    return replace(system, fmus=fmus)
+
+
+# -- measurements ----------------------------------------------------------------------------
+
+
+def run_plain(system: Any) -> float:
+    """Wall time (s) of one :func:`~cranefmu.master.simulate_system` run."""
+    from .master import simulate_system
+
+    t0 = time.perf_counter()
+    simulate_system(system)
+    return time.perf_counter() - t0
+
+
+def run_timed(system: Any) -> dict[str, Any]:
+    """One run with every FMI call timed.
+
+    Returns:
+        ``{"wall", "fmu", "overhead_share", "steps", "per_instance": {inst: {kind: s/step}}}``;
+        ``wall`` is corrected for the timing wrappers' own cost.
+    """
+    from .master import simulate_system
+
+    times = CallTimes()
+    cost, bias = wrapper_cost()
+    with timed_master(times):
+        t0 = time.perf_counter()
+        simulate_system(system)
+        wall = time.perf_counter() - t0
+    wall_corr = wall - cost * times.calls()
+    fmu = times.total() - bias * times.calls()
+    steps = int(round((system.stop - system.start) / system.step))
+    per: dict[str, dict[str, float]] = {}
+    for (inst, kind), (sec, _n) in times.acc.items():
+        sec -= bias * _n
+        per.setdefault(inst, {})[kind] = sec / steps if kind != "setup" else sec
+    return {"wall": wall_corr, "wall_raw": wall, "fmu": fmu,
+            "overhead_share": (wall_corr - fmu) / wall_corr, "steps": steps,
+            "per_instance": per, "wrapper_cost": cost, "calls": times.calls()}
+
+
+def run_libcosim(system: Any) -> float | None:
+    """Wall time (s) of the same system in libcosimpy, or None if that is not available."""
+    try:
+        from . import osp
+    except ImportError:
+        return None
+    runner = getattr(osp, "simulate_libcosim", None) or getattr(osp, "run_libcosim", None)
+    if runner is None:
+        return None
+    t0 = time.perf_counter()
+    runner(system)
+    return time.perf_counter() - t0
+
+
+def sweep_throughput(config: Path, stop: float, n_variants: int = 4) -> dict[int, float]:
+    """Variants per second of a small sweep (rope lengths) with 1 and 2 local workers."""
+    from .sweep import load_sweep, run_sweep
+
+    out: dict[int, float] = {}
+    with tempfile.TemporaryDirectory(prefix="cranefmu_bench_sweep_") as tmp:
+        tmpd = Path(tmp)
+        sweep = tmpd / "bench_sweep.toml"
+        sweep.write_text(
+            f'[sweep]\nbase = "{Path(config).resolve().as_posix()}"\nstop = {stop!r}\n'
+            f"[grid]\n\"plant.m_load\" = {{linspace = [1000.0, 4000.0, {n_variants}]}}\n")
+        spec = load_sweep(sweep)
+        for workers in (1, 2):
+            t0 = time.perf_counter()
+            outcome = run_sweep(spec, tmpd / f"w{workers}", workers=workers, progress=False)
+            wall = time.perf_counter() - t0
+            bad = [r["error"] for r in outcome.records.values() if r["status"] != "ok"]
+            if bad:
+                raise CraneError(f"benchmark sweep variant failed: {bad[0]}")
+            out[workers] = len(outcome.records) / wall
+    return out
+
+
+def profile_run(system: Any, top: int = 20) -> str:
+    """cProfile listing (by own time) of one run."""
+    import cProfile
+    import io
+    import pstats
+
+    from .master import simulate_system
+
+    prof = cProfile.Profile()
+    prof.enable()
+    simulate_system(system)
+    prof.disable()
+    s = io.StringIO()
+    pstats.Stats(prof, stream=s).sort_stats("tottime").print_stats(top)
+    return s.getvalue()
+
+
+# -- command line ----------------------------------------------------------------------------
+
+
+def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bool = True,
+          libcosim: bool = True, sweep: bool = True, profile: bool = False,
+          out: Any = sys.stdout) -> dict[str, Any]:
+    """Run every measurement and print the figures; return them as a dict."""
+    fig: dict[str, Any] = {}
+
+    def say(text: str = "") -> None:
+        print(text, file=out, flush=True)
+
+    h0 = steps[0]
+    sys0 = load_system(config, step=h0, stop=stop)
+    sim_t = sys0.stop - sys0.start
+    say(f"scenario {config}: {len(sys0.fmus)} FMUs, simulated {sim_t:g} s")
+    timed = run_timed(sys0)
+    fig["timed"] = timed
+    say(f"\nFMI call cost at h = {h0 * 1e3:g} ms (per communication step, via fmpy ctypes):")
+    say(f"  {'instance':<16}{'doStep µs':>11}{'get µs':>9}{'set µs':>9}{'setup ms':>10}")
+    for inst, k in timed["per_instance"].items():
+        say(f"  {inst:<16}{k.get('doStep', 0) * 1e6:>11.1f}{k.get('get', 0) * 1e6:>9.1f}"
+            f"{k.get('set', 0) * 1e6:>9.1f}{k.get('setup', 0) * 1e3:>10.1f}")
+    say(f"  wall {timed['wall']:.3f} s, inside FMI calls {timed['fmu']:.3f} s -> master "
+        f"overhead {100 * timed['overhead_share']:.1f} % of wall time (target <= 15 %; "
+        f"timing-wrapper cost {timed['wrapper_cost'] * 1e9:.0f} ns x {timed['calls']} calls "
+        "removed)")
+
+    say("\nreal-time factor (simulated time / wall time, no timing wrappers):")
+    fig["rtf"] = {}
+    walls: dict[float, float] = {}
+    for h in steps:
+        sysh = load_system(config, step=h, stop=stop)
+        w = run_plain(sysh)
+        walls[h] = w
+        rtf = (sysh.stop - sysh.start) / w
+        fig["rtf"][h] = rtf
+        say(f"  h = {h * 1e3:g} ms: wall {w:.3f} s, RTF {rtf:.1f}"
+            + ("  (target >= 20)" if math.isclose(h, 1e-3) else ""))
+
+    if libcosim:
+        w = run_libcosim(sys0)
+        if w is None:
+            say("\nlibcosimpy: not measured (cranefmu.osp provides no runner in this checkout)")
+        else:
+            fig["libcosim_ratio"] = w / walls[h0]
+            say(f"\nlibcosimpy, same system at h = {h0 * 1e3:g} ms: wall {w:.3f} s; "
+                f"libcosim / ours = {w / walls[h0]:.2f} (target >= 1)")
+
+    if floor:
+        with tempfile.TemporaryDirectory(prefix="cranefmu_bench_trivial_") as tmp:
+            triv = trivial_system(sys0, Path(tmp))
+            w = run_plain(triv)
+            tt = run_timed(triv)
+        fig["floor"] = {"wall": w, "rtf": sim_t / w, "timed": tt}
+        per_step = w / timed["steps"]
+        say(f"\nfloor (trivial pythonfmu FMUs, same variables and loop, h = {h0 * 1e3:g} ms): "
+            f"wall {w:.3f} s, RTF {sim_t / w:.1f}, {per_step * 1e6:.1f} µs per communication "
+            f"step ({100 * w / walls[h0]:.0f} % of the real system's wall time)")
+        for inst, k in tt["per_instance"].items():
+            say(f"  {inst:<16} doStep {k.get('doStep', 0) * 1e6:.1f} µs, get "
+                f"{k.get('get', 0) * 1e6:.1f} µs, set {k.get('set', 0) * 1e6:.1f} µs")
+        say(f"  master overhead with trivial FMUs: {100 * tt['overhead_share']:.1f} %")
+
+    if sweep:
+        sweep_stop = min(stop or 4.0, 4.0)
+        tp = sweep_throughput(config, sweep_stop)
+        fig["sweep"] = tp
+        say(f"\nsweep throughput (4 variants, stop {sweep_stop:g} s): 1 worker "
+            f"{tp[1]:.3f} variants/s, 2 workers {tp[2]:.3f} variants/s, speed-up "
+            f"{tp[2] / tp[1]:.2f}x (target >= 1.7x, {os.cpu_count()} CPUs)")
+
+    if profile:
+        say("\ncProfile of one run (by own time):")
+        say(profile_run(sys0))
+    return fig
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    try:
+        steps = [float(s) for s in args.steps.split(",")]
+        bench(Path(args.config), steps, args.stop, floor=not args.no_floor,
+              libcosim=not args.no_libcosim, sweep=not args.no_sweep, profile=args.profile)
+    except (CraneError, ValueError) as exc:
+        print(f"cranefmu bench: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def add_bench_commands(subparsers: Any) -> None:
+    """Add ``cranefmu bench`` to the CLI's sub-command parsers."""
+    p = subparsers.add_parser("bench", help="print speed figures of the co-simulation",
+                              description=__doc__.split("\n\n")[0])
+    p.add_argument("--config", default=str(DEFAULT_CONFIG),
+                   help=f"scenario config (default: {DEFAULT_CONFIG})")
+    p.add_argument("--steps", default="0.001,0.005",
+                   help="communication steps in s, comma-separated (default: 0.001,0.005)")
+    p.add_argument("--stop", type=float, default=None,
+                   help="shorter stop time in s for a quick run (default: the config's)")
+    p.add_argument("--no-floor", action="store_true", help="skip the trivial-FMU floor")
+    p.add_argument("--no-libcosim", action="store_true", help="skip libcosimpy")
+    p.add_argument("--no-sweep", action="store_true", help="skip the sweep throughput")
+    p.add_argument("--profile", action="store_true", help="print a cProfile listing")
+    p.set_defaults(func=_cmd_bench)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m cranefmu.bench`` (same as ``cranefmu bench``)."""
+    parser = argparse.ArgumentParser(prog="cranefmu")
+    add_bench_commands(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["bench", *(argv if argv is not None else sys.argv[1:])])
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    sys.exit(main())
