@@ -279,3 +279,11 @@ def test_given_time_at_the_limit_is_accepted_and_just_below_refused() -> None:
 def test_bad_parameters_are_refused(params, pattern) -> None:
     with pytest.raises(ParameterError, match=pattern):
         Trajectory(REFERENCE_PATH, **params)
+
+
+def test_outputs_are_the_contract_names_in_order() -> None:
+    expected = ["x_ref", "y_ref", "z_ref"] + [f"{a}_ref_d{k}" for a in AXES for k in range(1, 5)]
+    assert list(OUTPUT_NAMES) == expected
+    traj = Trajectory(REFERENCE_PATH)
+    for t in (-1.0, 0.5, 7.0, 15.0, 20.0, 99.0):  # before, dwell, moving, dwell, moving, after
+        assert list(traj.evaluate(t)) == expected

@@ -279,20 +279,22 @@ class Trajectory:
         for i, wp in enumerate(raw):
             self._check_workspace(i, wp)
         self.waypoints: tuple[Waypoint, ...] = self._resolve_times(raw)
-        # Segments with motion, as (t_dep, T, p0 per axis, D per axis); a waypoint equal to
-        # its predecessor only adds a dwell.
+        # Segments with motion as (t_dep, 1/T, p_start, per-axis (D, D/T, ..., D/T^4)); a
+        # waypoint equal to its predecessor only adds a dwell.
         segs = []
+        rest = []
         for a_wp, b_wp in zip(self.waypoints[:-1], self.waypoints[1:], strict=True):
             d = tuple(getattr(b_wp, a) - getattr(a_wp, a) for a in AXES)
             if any(d):
-                segs.append((a_wp.t_depart, b_wp.t - a_wp.t_depart,
-                             tuple(getattr(a_wp, a) for a in AXES), d))
+                T = b_wp.t - a_wp.t_depart
+                segs.append((a_wp.t_depart, 1.0 / T, tuple(getattr(a_wp, a) for a in AXES),
+                             tuple(tuple(dj / T**n for n in range(ORDER + 1)) for dj in d)))
+                # At rest the waypoint itself, not p_start + D (which may differ by rounding).
+                rest.append(self._rest(tuple(getattr(b_wp, a) for a in AXES)))
         self._segments = tuple(segs)
         self._starts = [s[0] for s in segs]
-        first = self.waypoints[0]
-        self._rest_first = self._rest(tuple(getattr(first, a) for a in AXES))
-        self._rest_at = [self._rest(tuple(s[2][j] + s[3][j] for j in range(3)))
-                         for s in segs]
+        self._rest_first = self._rest(tuple(getattr(self.waypoints[0], a) for a in AXES))
+        self._rest_at = tuple(rest)
 
     @classmethod
     def from_path(cls, path_json: str | Sequence[Mapping[str, Any]],
@@ -426,21 +428,20 @@ class Trajectory:
         k = bisect_right(self._starts, t) - 1
         if k < 0:
             return dict(self._rest_first)
-        t0, T, p0, D = self._segments[k]
-        tau = (t - t0) / T
+        t0, inv_T, (x0, y0, z0), (cx, cy, cz) = self._segments[k]
+        tau = (t - t0) * inv_T
         if tau >= 1.0:
             return dict(self._rest_at[k])
-        s = [_horner(c, tau) for c in _S_HORNER]
-        inv = 1.0 / T
-        scale = (1.0, inv, inv * inv, inv**3, inv**4)
-        out: dict[str, float] = {}
-        for j, a in enumerate(AXES):
-            out[f"{a}_ref"] = p0[j] + D[j] * s[0]
-        for j, a in enumerate(AXES):
-            dj = D[j]
-            for n in range(1, ORDER + 1):
-                out[f"{a}_ref_d{n}"] = dj * s[n] * scale[n]
-        return out
+        s0, s1, s2, s3, s4 = (_horner(c, tau) for c in _S_HORNER)
+        return {
+            "x_ref": x0 + cx[0] * s0, "y_ref": y0 + cy[0] * s0, "z_ref": z0 + cz[0] * s0,
+            "x_ref_d1": cx[1] * s1, "x_ref_d2": cx[2] * s2,
+            "x_ref_d3": cx[3] * s3, "x_ref_d4": cx[4] * s4,
+            "y_ref_d1": cy[1] * s1, "y_ref_d2": cy[2] * s2,
+            "y_ref_d3": cy[3] * s3, "y_ref_d4": cy[4] * s4,
+            "z_ref_d1": cz[1] * s1, "z_ref_d2": cz[2] * s2,
+            "z_ref_d3": cz[3] * s3, "z_ref_d4": cz[4] * s4,
+        }
 
     # -- state (the planner is a pure function of time) -------------------------------
 
