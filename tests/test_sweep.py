@@ -1,0 +1,222 @@
+"""Parameter sweeps: sweep-file checking, variant expansion, derived variables, and real runs
+with worker processes, failures and --resume (cranefmu.sweep)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cranefmu import sweep as sw
+
+# -- sweep files ----------------------------------------------------------------------------
+
+
+def _write(tmp_path: Path, text: str, base: str = "base.toml") -> Path:
+    (tmp_path / base).write_text("# placeholder scenario\n")
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    return p
+
+
+GOOD = """
+[sweep]
+base = "base.toml"
+seed = 7
+samples = 3
+[grid]
+"plant.m_load" = {linspace = [100.0, 5100.0, 3]}
+rope_length = [0.5, 5.0]
+[random.friction_scale]
+dist = "uniform"
+low = 0.5
+high = 1.5
+[random.drive_lag]
+dist = "normal"
+mean = 0.01
+std = 0.02
+low = 0.0
+high = 0.02
+[plots]
+heatmap = ["plant.m_load", "rope_length"]
+"""
+
+
+def test_good_sweep_file_expands_grid_and_samples(tmp_path: Path) -> None:
+    spec = sw.load_sweep(_write(tmp_path, GOOD))
+    assert spec.base == (tmp_path / "base.toml").resolve()
+    assert dict(spec.grid)["plant.m_load"] == (100.0, 2600.0, 5100.0)
+    base = {"plant.m_load": 2100.0, "rope_length": 2.0, "friction_scale": 1.0,
+            "drive_lag": 0.01}
+    variants = sw.expand_variants(spec, base)
+    grid = [v for v in variants if v.kind == "grid"]
+    rand = [v for v in variants if v.kind == "random"]
+    assert len(grid) == 6 and len(rand) == 3
+    assert len({v.id for v in variants}) == 9
+    # Grid points hold the Monte Carlo variables at their base values and vice versa.
+    assert {(v.values["plant.m_load"], v.values["rope_length"]) for v in grid} == {
+        (m, r) for m in (100.0, 2600.0, 5100.0) for r in (0.5, 5.0)}
+    assert all(v.values["friction_scale"] == 1.0 and v.values["drive_lag"] == 0.01
+               for v in grid)
+    assert all(v.values["plant.m_load"] == 2100.0 and v.values["rope_length"] == 2.0
+               for v in rand)
+    for v in rand:
+        assert 0.5 <= v.values["friction_scale"] <= 1.5
+        assert 0.0 <= v.values["drive_lag"] <= 0.02  # truncated normal stays in bounds
+    # Seeded: the same file gives the same samples; sample i does not depend on the count.
+    again = sw.expand_variants(sw.load_sweep(tmp_path / "s.toml"), base)
+    assert [v.values for v in again] == [v.values for v in variants]
+    more = sw.load_sweep(_write(tmp_path, GOOD.replace("samples = 3", "samples = 5")))
+    rand5 = [v for v in sw.expand_variants(more, base) if v.kind == "random"]
+    assert [v.values for v in rand5[:3]] == [v.values for v in rand]
+
+
+def test_product_combines_every_sample_with_every_grid_point(tmp_path: Path) -> None:
+    text = GOOD.replace("seed = 7", 'seed = 7\ncombine = "product"')
+    spec = sw.load_sweep(_write(tmp_path, text))
+    base = {"plant.m_load": 2100.0, "rope_length": 2.0, "friction_scale": 1.0,
+            "drive_lag": 0.01}
+    variants = sw.expand_variants(spec, base)
+    assert len(variants) == 6 * 3 and all(v.kind == "product" for v in variants)
+    # The same sample is used at every grid point.
+    by_sample: dict[str, set[float]] = {}
+    for v in variants:
+        by_sample.setdefault(v.id[-5:], set()).add(v.values["friction_scale"])
+    assert all(len(s) == 1 for s in by_sample.values())
+
+
+def test_random_draws_follow_their_distribution(tmp_path: Path) -> None:
+    text = """
+[sweep]
+base = "base.toml"
+samples = 2000
+[random."plant.m_load"]
+dist = "normal"
+mean = 2000.0
+std = 300.0
+"""
+    spec = sw.load_sweep(_write(tmp_path, text))
+    v = np.array([x.values["plant.m_load"] for x in
+                  sw.expand_variants(spec, {"plant.m_load": 2100.0})])
+    # Standard error of the mean is 300/sqrt(2000) = 6.7 kg: 5 sigma bounds.
+    assert abs(v.mean() - 2000.0) < 34.0
+    assert abs(v.std() - 300.0) < 25.0
+
+
+BAD = [
+    ("[sweep]\nbase = 'base.toml'\nsampels = 3\n[grid]\n'plant.m_load' = [1.0]\n",
+     "sweep.sampels"),
+    ("[sweep]\nbase = 'missing.toml'\n[grid]\n'plant.m_load' = [1.0]\n", "sweep.base"),
+    ("[sweep]\nbase = 'base.toml'\n[grid]\nm_load = [1.0]\n", "grid.m_load"),
+    ("[sweep]\nbase = 'base.toml'\n[grid]\n'plant.m_load' = []\n", "grid.plant.m_load"),
+    ("[sweep]\nbase = 'base.toml'\n[grid]\n'plant.m_load' = {linspace = [1.0, 2.0]}\n",
+     "grid.plant.m_load.linspace"),
+    ("[sweep]\nbase = 'base.toml'\n[grid]\n'plant.m_load' = ['heavy']\n",
+     "grid.plant.m_load[0]"),
+    ("[sweep]\nbase = 'base.toml'\nsamples = 2\n[random.drive_lag]\ndist = 'gamma'\n",
+     "random.drive_lag.dist"),
+    ("[sweep]\nbase = 'base.toml'\nsamples = 2\n[random.drive_lag]\ndist = 'uniform'\n"
+     "low = 2.0\nhigh = 1.0\n", "random.drive_lag.high"),
+    ("[sweep]\nbase = 'base.toml'\nsamples = 2\n[random.drive_lag]\ndist = 'normal'\n"
+     "mean = 1.0\n", "random.drive_lag.std"),
+    ("[sweep]\nbase = 'base.toml'\nsamples = 0\n[random.drive_lag]\ndist = 'uniform'\n"
+     "low = 1.0\nhigh = 2.0\n", "sweep.samples"),
+    ("[sweep]\nbase = 'base.toml'\n[grid]\nrope_length = [1.0]\n[plots]\n"
+     "heatmap = ['rope_length', 'plant.m_load']\n", "plots.heatmap"),
+    ("[sweep]\nbase = 'base.toml'\n", "grid"),
+    ("[sweep]\nbase = 'base.toml'\n[grid]\nrope_length = [1.0]\n[extra]\n", "extra"),
+    ("[sweep\nbase = 1", "not valid TOML"),
+]
+
+
+@pytest.mark.parametrize(("text", "key"), BAD)
+def test_bad_sweep_files_are_refused_naming_the_key(tmp_path: Path, text: str,
+                                                     key: str) -> None:
+    with pytest.raises(sw.SweepFileError, match=key.replace("[", r"\[").replace(".", r"\.")):
+        sw.load_sweep(_write(tmp_path, text))
+
+
+def test_bad_sweep_file_exits_2_from_the_command_line(tmp_path: Path, capsys) -> None:
+    p = _write(tmp_path, "[sweep]\nbase = 'base.toml'\n[grid]\nrope_length = 3\n")
+    assert sw.main([str(p), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "grid.rope_length" in err and "3" in err
+
+
+# -- derived variables ------------------------------------------------------------------------
+
+
+def _info() -> sw.BaseInfo:
+    path = json.dumps([{"x": 1.0, "y": 0.0, "z": -2.0}, {"x": 5.0, "y": 1.0, "z": -1.0},
+                       {"x": 5.0, "y": 1.0, "z": -3.5, "hold": 1.0}])
+    return sw.BaseInfo(
+        models={"plant": "CranePlant", "traj": "CraneTrajectory", "ctrl": "CraneController",
+                "drive_y": "Drive", "drive_xr": "Drive"},
+        params={"plant": {"l_rope0": 2.0, "m_load": 2100.0, "trolley_coulomb": 800.0,
+                          "trolley_viscous": 300.0, "trolley_v_stribeck": 0.05,
+                          "bridge_right_stribeck": 400.0},
+                "traj": {"path": path, "l_rope_min": 0.5, "l_rope_max": 5.0},
+                "ctrl": {"trolley_coulomb": 800.0},
+                "drive_y": {"T_drive": 0.01}, "drive_xr": {"T_drive": 0.01}},
+        units={"plant": {"l_rope0": "m", "m_load": "kg", "trolley_coulomb": "N",
+                         "trolley_viscous": "N/(m/s)", "trolley_v_stribeck": "m/s",
+                         "bridge_right_stribeck": "N"},
+               "traj": {}, "ctrl": {"trolley_coulomb": "N"}, "drive_y": {"T_drive": "s"},
+               "drive_xr": {"T_drive": "s"}})
+
+
+def test_rope_length_sets_plant_and_shifts_the_path_within_the_rope_range() -> None:
+    info = _info()
+    assert sw.base_value(info, "rope_length") == 2.0
+    ov = sw.variant_parameters(info, {"rope_length": 4.0})
+    assert ov["plant.l_rope0"] == 4.0
+    z = [wp["z"] for wp in json.loads(ov["traj.path"])]
+    # Shifted down by 2 m; the last waypoint (-5.5 m) is clipped at l_rope_max = 5 m.
+    assert z == pytest.approx([-4.0, -3.0, -5.0])
+    wps = json.loads(ov["traj.path"])
+    assert wps[2]["hold"] == 1.0 and wps[1]["x"] == 5.0  # everything else unchanged
+    z_short = [wp["z"] for wp in json.loads(sw.variant_parameters(
+        info, {"rope_length": 0.5})["traj.path"])]
+    assert z_short == pytest.approx([-0.5, -0.5, -2.0])  # -1.0 + 1.5 clipped at -0.5
+
+
+def test_friction_scale_scales_only_plant_friction_forces() -> None:
+    ov = sw.variant_parameters(_info(), {"friction_scale": 1.5})
+    assert ov == {"plant.trolley_coulomb": 1200.0, "plant.trolley_viscous": 450.0,
+                  "plant.bridge_right_stribeck": 600.0}
+
+
+def test_drive_lag_and_plain_parameters() -> None:
+    ov = sw.variant_parameters(_info(), {"drive_lag": 0.03, "plant.m_load": 99.0})
+    assert ov == {"drive_y.T_drive": 0.03, "drive_xr.T_drive": 0.03, "plant.m_load": 99.0}
+
+
+def test_unknown_targets_are_refused() -> None:
+    info = _info()
+    with pytest.raises(sw.SweepFileError, match="grid.plnt.m_load.*unknown instance 'plnt'"):
+        sw._check_target(info, "grid.plnt.m_load", "plnt.m_load")
+    with pytest.raises(sw.SweepFileError, match="has no parameter 'mass'"):
+        sw._check_target(info, "grid.plant.mass", "plant.mass")
+    no_drive = sw.BaseInfo({"plant": "CranePlant"}, {"plant": {}}, {"plant": {}})
+    with pytest.raises(sw.SweepFileError, match="needs a Drive FMU"):
+        sw._check_target(no_drive, "random.drive_lag", "drive_lag")
+
+
+# -- table ----------------------------------------------------------------------------------
+
+
+def test_table_has_one_row_per_variant(tmp_path: Path) -> None:
+    recs = [{"id": "g0000", "kind": "grid", "values": {"a": 1.0}, "status": "ok", "error": "",
+             "metrics": {"max_error_3d": 0.01, "rms": 0.002}, "wall_s": 1.0},
+            {"id": "g0001", "kind": "grid", "values": {"a": -1.0}, "status": "failed",
+             "error": "ParameterError: m_load = -1", "metrics": {}, "wall_s": 0.1}]
+    p = sw.write_table(recs, ["a"], tmp_path / "t.csv")
+    rows = list(csv.DictReader(p.open()))
+    assert [r["variant"] for r in rows] == ["g0000", "g0001"]
+    assert float(rows[0]["max_error_3d"]) == 0.01 and rows[1]["max_error_3d"] == ""
+    assert rows[1]["status"] == "failed" and "m_load" in rows[1]["error"]
+    assert math.isclose(float(rows[1]["a"]), -1.0)
