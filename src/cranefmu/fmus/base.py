@@ -1,32 +1,63 @@
 """The thin FMI 2.0 binding shared by every cranefmu FMU.
 
 A concrete FMU declares three tables (``PARAMS``, ``INPUTS``, ``OUTPUTS``; the model
-modules own them) and three hooks:
+modules own them; optional ``STRING_PARAMS``) and three hooks:
 
 * :meth:`CraneSlave._create_model` builds the plain-Python model from checked parameters,
 * :meth:`CraneSlave._step` advances it over one communication step and returns outputs,
-* :meth:`CraneSlave._initial_outputs` gives the outputs before the first step.
+* :meth:`CraneSlave._initial_outputs` gives the outputs before the first step,
 
-Everything FMI-specific lives here: variable registration with units, parameter checks at
+plus, if the model's state is not ``model.get_state()``/``set_state()``, the
+``_hidden_state``/``_restore_hidden_state`` pair.
+
+Everything FMI-specific lives here: variable registration with units (the builder reads
+:meth:`CraneSlave.variable_specs` for modelDescription.xml), parameter checks at
 initialisation, NaN/inf input checks, call-sequence checks, logging errors instead of
 raising through the C layer, and FMU state including the model's hidden state.
 
-Errors in ``do_step`` are logged with status *error* and the step returns ``False``.
-pythonfmu turns that into ``fmi2Discard``; the native wrapper built by
-:mod:`cranefmu.build` reports it as ``fmi2Error``.
+FMI status a user sees (Linux FMUs built with the native wrapper, see
+``cranefmu/native/fmi2_wrapper.c``; pythonfmu's own status in brackets, which is what
+the win64 binary and FMUs built without a C compiler report):
+
+===============================================  ===========================================
+refused step (bad input, workspace limit, step   fmi2Error [fmi2Discard]: ``do_step`` logs
+size <= 0, doStep after an error or before       the message with status error and returns
+initialisation)                                  False
+refused parameter (out of range at               fmi2Error [fmi2Fatal]: a Python exception
+exitInitializationMode, fixed parameter set      in the callback; the log carries its
+after initialisation), any other Python          message. The instance stays usable:
+exception in a callback                          terminate, reset, set a saved FMU state or
+                                                 free it.
+===============================================  ===========================================
+
+Every message names the variable, its value and the allowed range, and at run time the
+simulation time. After a refused step the instance refuses further steps until it is
+reset, re-instantiated or given a saved FMU state (fmi2SetFMUstate), as FMI prescribes
+after fmi2Error.
+
+FMU state (fmi2GetFMUstate/SetFMUstate/Serialize/DeSerialize): every registered variable,
+the life-cycle flags and the model's hidden state, copied through JSON at the time of
+saving (so a saved state never aliases the running model and serialisation is exact:
+floats round-trip bit for bit). Restoring into a fresh instance rebuilds the model from
+the restored parameters first.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import traceback
 from typing import Any, ClassVar
 
+import pythonfmu
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from ..errors import CraneError, InputError, ParameterError
 from ..params import ParamSpec, VarSpec, validate
+
+#: pythonfmu release the FMUs are built for (cranefmu.build checks the installed one).
+PYTHONFMU_VERSION = "0.7.0"
 
 
 class StringParam:
@@ -89,6 +120,22 @@ class CraneSlave(Fmi2Slave):
             )
         self._input_names = tuple(v.name for v in self.INPUTS)
         self._output_names = tuple(v.name for v in self.OUTPUTS)
+        self._model_key: Any = None
+        if pythonfmu.__version__ != PYTHONFMU_VERSION:
+            # Every pythonfmu FMU in a process shares one pythonfmu package; whichever was
+            # imported first serves all of them.
+            self.log(f"{self.instance_name}: running with pythonfmu {pythonfmu.__version__} "
+                     f"(another FMU's copy?); built for {PYTHONFMU_VERSION}",
+                     Fmi2Status.warning)
+
+    @classmethod
+    def variable_specs(cls) -> dict[str, ParamSpec | VarSpec]:
+        """Name -> spec (unit, description, range) of every Real variable of this FMU.
+
+        The builder writes units and ranges into modelDescription.xml from this; a subclass
+        that registers further Real variables extends it.
+        """
+        return {s.name: s for s in (*cls.PARAMS, *cls.INPUTS, *cls.OUTPUTS)}
 
     # -- declarations -------------------------------------------------------------------
 
@@ -160,13 +207,17 @@ class CraneSlave(Fmi2Slave):
         for name, value in outputs.items():
             setattr(self, name, value)
 
+    def _build_model(self) -> None:
+        params = self._params()
+        strings = {s.name: getattr(self, s.name) for s in self.STRING_PARAMS}
+        self.model = self._create_model(params, strings)
+        self._model_key = (params, strings)
+        self._dirty = False
+
     def _prepare(self) -> None:
         """Rebuild the model if parameters changed; publish the initial outputs."""
         if self._dirty or self.model is None:
-            self.model = self._create_model(self._params(),
-                                            {s.name: getattr(self, s.name)
-                                             for s in self.STRING_PARAMS})
-            self._dirty = False
+            self._build_model()
         self._publish(self._initial_outputs(self._inputs()))
 
     def exit_initialization_mode(self) -> None:
@@ -211,20 +262,27 @@ class CraneSlave(Fmi2Slave):
     # -- FMU state ----------------------------------------------------------------------
 
     def _get_fmu_state(self) -> dict[str, Any]:
-        return {
-            "vars": {v.name: v.getter() for v in self.vars.values()},
+        state = {
+            # Attributes, not getters: an output getter would build the model.
+            "vars": {v.name: getattr(self, v.name) for v in self.vars.values()},
             "hidden": self._hidden_state() if self.model is not None else None,
-            "meta": [self._initialized, self._dirty, self._failed_at, self._time],
+            "meta": [self._initialized, self._failed_at, self._time],
         }
+        # A deep copy now, so the saved state never aliases the running model, and a
+        # non-JSON-able hidden state fails at saving rather than at serialising.
+        return json.loads(json.dumps(state, allow_nan=True))
 
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
         for name, value in state["vars"].items():
             setattr(self, name, value)
-        self._initialized, _, self._failed_at, self._time = state["meta"]
+        self._initialized, self._failed_at, self._time = state["meta"]
+        self._dirty = True
         if state["hidden"] is not None:
-            self._dirty = True
-            self.model = self._create_model(self._params(),
-                                            {s.name: getattr(self, s.name)
-                                             for s in self.STRING_PARAMS})
-            self._restore_hidden_state(state["hidden"])
-        self._dirty = False
+            params = self._params()
+            strings = {s.name: getattr(self, s.name) for s in self.STRING_PARAMS}
+            # Rebuilding can be costly (the controller checks its design conditions);
+            # the hidden state overwrites everything that evolves anyway.
+            if self.model is None or self._model_key != (params, strings):
+                self._build_model()
+            self._restore_hidden_state(json.loads(json.dumps(state["hidden"])))
+            self._dirty = False

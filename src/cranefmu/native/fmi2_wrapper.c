@@ -1,0 +1,281 @@
+/*
+ * cranefmu native FMI 2.0 co-simulation wrapper (Linux).
+ *
+ * Becomes binaries/linux64/<modelIdentifier>.so of every cranefmu FMU and forwards each
+ * fmi2* call to pythonfmu's binary, shipped renamed next to it as <modelIdentifier>.pythonfmu.so
+ * (the name is derived from this library's own file name, so one build serves every FMU).
+ *
+ * Why it exists:
+ *  1. pythonfmu's binary does not link libpython; in a C host (no Python in the process)
+ *     its Py* symbols are undefined and dlopen fails. Before loading it, this wrapper makes
+ *     libpython's symbols globally visible: dlopen(RTLD_GLOBAL) of the libpython found at
+ *     build time (absolute path, then soname). If the process already has Python (a Python
+ *     host such as fmpy, or a preload), Py_IsInitialized is found and nothing is loaded, so
+ *     a process never gets a second interpreter.
+ *  2. Status mapping: pythonfmu reports a refused step (do_step returned False) as
+ *     fmi2Discard and any Python exception (refused parameter or input, refused
+ *     initialisation) as fmi2Fatal, although the instance stays usable. cranefmu refuses
+ *     on purpose with a message naming the variable, so users get fmi2Error for both, in
+ *     the return value and in the status passed to the logger. The instance can then be
+ *     terminated, reset, restored from a saved FMU state or freed, as FMI allows after
+ *     fmi2Error.
+ * Compile-time definitions (set by cranefmu.build from sysconfig): CRANEFMU_LIBPYTHON (absolute
+ * path of the build machine's shared libpython), CRANEFMU_LIBPYTHON_SONAME (its soname, tried
+ * second so that the same Python installed elsewhere on the library path also works).
+ */
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <pthread.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#ifndef CRANEFMU_LIBPYTHON
+#define CRANEFMU_LIBPYTHON ""
+#endif
+#ifndef CRANEFMU_LIBPYTHON_SONAME
+#define CRANEFMU_LIBPYTHON_SONAME ""
+#endif
+
+#define EXPORT __attribute__((visibility("default")))
+
+/* --- FMI 2.0 types (fmi2TypesPlatform.h / fmi2FunctionTypes.h, standard platform) --- */
+typedef void *fmi2Component;
+typedef void *fmi2ComponentEnvironment;
+typedef void *fmi2FMUstate;
+typedef unsigned int fmi2ValueReference;
+typedef double fmi2Real;
+typedef int fmi2Integer;
+typedef int fmi2Boolean;
+typedef char fmi2Char;
+typedef const fmi2Char *fmi2String;
+typedef char fmi2Byte;
+typedef enum { fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending } fmi2Status;
+typedef enum { fmi2ModelExchange, fmi2CoSimulation } fmi2Type;
+typedef enum {
+    fmi2DoStepStatus, fmi2PendingStatus, fmi2LastSuccessfulTime, fmi2Terminated
+} fmi2StatusKind;
+typedef void (*fmi2CallbackLogger)(fmi2ComponentEnvironment, fmi2String, fmi2Status,
+                                   fmi2String, fmi2String, ...);
+typedef void *(*fmi2CallbackAllocateMemory)(size_t, size_t);
+typedef void (*fmi2CallbackFreeMemory)(void *);
+typedef void (*fmi2StepFinished)(fmi2ComponentEnvironment, fmi2Status);
+typedef struct {
+    fmi2CallbackLogger logger;
+    fmi2CallbackAllocateMemory allocateMemory;
+    fmi2CallbackFreeMemory freeMemory;
+    fmi2StepFinished stepFinished;
+    fmi2ComponentEnvironment componentEnvironment;
+} fmi2CallbackFunctions;
+
+/* --- the inner (pythonfmu) library ---------------------------------------------------- */
+#define FMI2_FUNCTIONS(X)                                                                    \
+    X(fmi2Instantiate) X(fmi2FreeInstance) X(fmi2SetDebugLogging) X(fmi2SetupExperiment)     \
+    X(fmi2EnterInitializationMode) X(fmi2ExitInitializationMode) X(fmi2Terminate)            \
+    X(fmi2Reset) X(fmi2GetReal) X(fmi2GetInteger) X(fmi2GetBoolean) X(fmi2GetString)         \
+    X(fmi2SetReal) X(fmi2SetInteger) X(fmi2SetBoolean) X(fmi2SetString)                      \
+    X(fmi2GetFMUstate) X(fmi2SetFMUstate) X(fmi2FreeFMUstate)                                \
+    X(fmi2SerializedFMUstateSize) X(fmi2SerializeFMUstate) X(fmi2DeSerializeFMUstate)        \
+    X(fmi2GetDirectionalDerivative) X(fmi2SetRealInputDerivatives)                           \
+    X(fmi2GetRealOutputDerivatives) X(fmi2DoStep) X(fmi2CancelStep) X(fmi2GetStatus)         \
+    X(fmi2GetRealStatus) X(fmi2GetIntegerStatus) X(fmi2GetBooleanStatus)                     \
+    X(fmi2GetStringStatus)
+
+#define DECLARE_PTR(name) static void *p_##name;
+FMI2_FUNCTIONS(DECLARE_PTR)
+
+static pthread_once_t load_once = PTHREAD_ONCE_INIT;
+static void *inner_lib;
+static char load_error[8192];
+
+static void load_inner(void) {
+    if (dlsym(RTLD_DEFAULT, "Py_IsInitialized") == NULL) {
+        void *py = NULL;
+        const char *tried[2] = {CRANEFMU_LIBPYTHON, CRANEFMU_LIBPYTHON_SONAME};
+        char why[1024] = "";
+        for (int i = 0; i < 2 && py == NULL; ++i) {
+            if (tried[i][0] == '\0') continue;
+            py = dlopen(tried[i], RTLD_NOW | RTLD_GLOBAL);
+            if (py == NULL) {
+                const char *e = dlerror();
+                size_t n = strlen(why);
+                snprintf(why + n, sizeof why - n, "%s%s", n ? "; " : "", e ? e : tried[i]);
+            }
+        }
+        if (py == NULL) {
+            snprintf(load_error, sizeof load_error,
+                     "cranefmu: cannot load libpython (built against '%s', soname '%s'): %s",
+                     CRANEFMU_LIBPYTHON, CRANEFMU_LIBPYTHON_SONAME, why);
+            return;
+        }
+    }
+    Dl_info info;
+    if (dladdr((void *)&load_inner, &info) == 0 || info.dli_fname == NULL) {
+        snprintf(load_error, sizeof load_error, "cranefmu: cannot locate the wrapper library");
+        return;
+    }
+    char path[4096];
+    size_t len = strlen(info.dli_fname);
+    if (len > 3 && strcmp(info.dli_fname + len - 3, ".so") == 0) len -= 3;
+    snprintf(path, sizeof path, "%.*s.pythonfmu.so", (int)len, info.dli_fname);
+    inner_lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (inner_lib == NULL) {
+        const char *e = dlerror();
+        snprintf(load_error, sizeof load_error, "cranefmu: cannot load %s: %s", path,
+                 e ? e : "?");
+        return;
+    }
+#define RESOLVE(name) p_##name = dlsym(inner_lib, #name);
+    FMI2_FUNCTIONS(RESOLVE)
+    if (p_fmi2Instantiate == NULL) {
+        snprintf(load_error, sizeof load_error, "cranefmu: %s exports no fmi2Instantiate", path);
+        inner_lib = NULL;
+    }
+}
+
+/* --- instances ------------------------------------------------------------------------ */
+typedef struct {
+    fmi2Component inner;
+    fmi2CallbackFunctions user; /* the host's callbacks */
+    fmi2CallbackFunctions own;  /* what the inner library gets: our logger */
+} Wrapper;
+
+/* Discard (refused step) and Fatal (Python exception) are deliberate refusals here. */
+static fmi2Status map_status(fmi2Status s) {
+    return (s == fmi2Discard || s == fmi2Fatal) ? fmi2Error : s;
+}
+
+static void own_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
+                       fmi2String category, fmi2String message, ...) {
+    Wrapper *w = (Wrapper *)env;
+    if (w == NULL || w->user.logger == NULL) return;
+    char small[1024];
+    char *text = small;
+    va_list ap, ap2;
+    va_start(ap, message);
+    va_copy(ap2, ap);
+    int n = vsnprintf(small, sizeof small, message ? message : "", ap);
+    if (n >= (int)sizeof small) {
+        text = malloc((size_t)n + 1);
+        if (text != NULL) vsnprintf(text, (size_t)n + 1, message, ap2);
+        else text = small;
+    }
+    va_end(ap2);
+    va_end(ap);
+    fmi2Status mapped = map_status(status);
+    /* pythonfmu logs exceptions with an empty category; name the one a host filters on. */
+    if (mapped != status && (category == NULL || category[0] == '\0'))
+        category = "logStatusError";
+    w->user.logger(w->user.componentEnvironment, instance, mapped, category, "%s", text);
+    if (text != small) free(text);
+}
+
+EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
+EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
+
+typedef fmi2Component (*instantiate_t)(fmi2String, fmi2Type, fmi2String, fmi2String,
+                                       const fmi2CallbackFunctions *, fmi2Boolean, fmi2Boolean);
+
+EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String guid,
+                                     fmi2String resourceLocation,
+                                     const fmi2CallbackFunctions *functions,
+                                     fmi2Boolean visible, fmi2Boolean loggingOn) {
+    pthread_once(&load_once, load_inner);
+    if (inner_lib == NULL) {
+        if (functions != NULL && functions->logger != NULL)
+            functions->logger(functions->componentEnvironment, instanceName, fmi2Error,
+                              "logStatusError", "%s", load_error);
+        else
+            fprintf(stderr, "%s\n", load_error);
+        return NULL;
+    }
+    Wrapper *w = calloc(1, sizeof *w);
+    if (w == NULL) return NULL;
+    if (functions != NULL) w->user = *functions;
+    w->own = w->user;
+    w->own.logger = own_logger;
+    w->own.componentEnvironment = w;
+    w->inner = ((instantiate_t)p_fmi2Instantiate)(instanceName, fmuType, guid, resourceLocation,
+                                                  &w->own, visible, loggingOn);
+    if (w->inner == NULL) {
+        free(w);
+        return NULL;
+    }
+    return w;
+}
+
+EXPORT void fmi2FreeInstance(fmi2Component c) {
+    Wrapper *w = (Wrapper *)c;
+    if (w == NULL) return;
+    if (p_fmi2FreeInstance != NULL) ((void (*)(fmi2Component))p_fmi2FreeInstance)(w->inner);
+    free(w);
+}
+
+/* Forwarders: fmi2Status name(fmi2Component c, PARAMS) -> inner(w->inner, ARGS), mapped. */
+#define FORWARD(name, PARAMS, ARGS)                                                          \
+    typedef fmi2Status (*name##_t)(fmi2Component, PARAMS);                                   \
+    EXPORT fmi2Status name(fmi2Component c, PARAMS) {                                        \
+        Wrapper *w = (Wrapper *)c;                                                           \
+        if (w == NULL || p_##name == NULL) return fmi2Error;                                 \
+        return map_status(((name##_t)p_##name)(w->inner, ARGS));                             \
+    }
+#define FORWARD0(name)                                                                       \
+    typedef fmi2Status (*name##_t)(fmi2Component);                                           \
+    EXPORT fmi2Status name(fmi2Component c) {                                                \
+        Wrapper *w = (Wrapper *)c;                                                           \
+        if (w == NULL || p_##name == NULL) return fmi2Error;                                 \
+        return map_status(((name##_t)p_##name)(w->inner));                                   \
+    }
+#define P(...) __VA_ARGS__
+
+FORWARD(fmi2SetDebugLogging, P(fmi2Boolean on, size_t n, const fmi2String cat[]),
+        P(on, n, cat))
+FORWARD(fmi2SetupExperiment,
+        P(fmi2Boolean tolDef, fmi2Real tol, fmi2Real t0, fmi2Boolean stopDef, fmi2Real stop),
+        P(tolDef, tol, t0, stopDef, stop))
+FORWARD0(fmi2EnterInitializationMode)
+FORWARD0(fmi2ExitInitializationMode)
+FORWARD0(fmi2Terminate)
+FORWARD0(fmi2Reset)
+FORWARD(fmi2GetReal, P(const fmi2ValueReference vr[], size_t n, fmi2Real v[]), P(vr, n, v))
+FORWARD(fmi2GetInteger, P(const fmi2ValueReference vr[], size_t n, fmi2Integer v[]),
+        P(vr, n, v))
+FORWARD(fmi2GetBoolean, P(const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]),
+        P(vr, n, v))
+FORWARD(fmi2GetString, P(const fmi2ValueReference vr[], size_t n, fmi2String v[]),
+        P(vr, n, v))
+FORWARD(fmi2SetReal, P(const fmi2ValueReference vr[], size_t n, const fmi2Real v[]),
+        P(vr, n, v))
+FORWARD(fmi2SetInteger, P(const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]),
+        P(vr, n, v))
+FORWARD(fmi2SetBoolean, P(const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]),
+        P(vr, n, v))
+FORWARD(fmi2SetString, P(const fmi2ValueReference vr[], size_t n, const fmi2String v[]),
+        P(vr, n, v))
+FORWARD(fmi2GetFMUstate, P(fmi2FMUstate *s), P(s))
+FORWARD(fmi2SetFMUstate, P(fmi2FMUstate s), P(s))
+FORWARD(fmi2FreeFMUstate, P(fmi2FMUstate *s), P(s))
+FORWARD(fmi2SerializedFMUstateSize, P(fmi2FMUstate s, size_t *size), P(s, size))
+FORWARD(fmi2SerializeFMUstate, P(fmi2FMUstate s, fmi2Byte b[], size_t size), P(s, b, size))
+FORWARD(fmi2DeSerializeFMUstate, P(const fmi2Byte b[], size_t size, fmi2FMUstate *s),
+        P(b, size, s))
+FORWARD(fmi2GetDirectionalDerivative,
+        P(const fmi2ValueReference u[], size_t nu, const fmi2ValueReference z[], size_t nz,
+          const fmi2Real dv[], fmi2Real dz[]),
+        P(u, nu, z, nz, dv, dz))
+FORWARD(fmi2SetRealInputDerivatives,
+        P(const fmi2ValueReference vr[], size_t n, const fmi2Integer order[],
+          const fmi2Real v[]),
+        P(vr, n, order, v))
+FORWARD(fmi2GetRealOutputDerivatives,
+        P(const fmi2ValueReference vr[], size_t n, const fmi2Integer order[], fmi2Real v[]),
+        P(vr, n, order, v))
+FORWARD(fmi2DoStep, P(fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior), P(t, h, noSetPrior))
+FORWARD0(fmi2CancelStep)
+FORWARD(fmi2GetStatus, P(const fmi2StatusKind k, fmi2Status *v), P(k, v))
+FORWARD(fmi2GetRealStatus, P(const fmi2StatusKind k, fmi2Real *v), P(k, v))
+FORWARD(fmi2GetIntegerStatus, P(const fmi2StatusKind k, fmi2Integer *v), P(k, v))
+FORWARD(fmi2GetBooleanStatus, P(const fmi2StatusKind k, fmi2Boolean *v), P(k, v))
+FORWARD(fmi2GetStringStatus, P(const fmi2StatusKind k, fmi2String *v), P(k, v))
