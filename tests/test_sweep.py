@@ -220,3 +220,127 @@ def test_table_has_one_row_per_variant(tmp_path: Path) -> None:
     assert float(rows[0]["max_error_3d"]) == 0.01 and rows[1]["max_error_3d"] == ""
     assert rows[1]["status"] == "failed" and "m_load" in rows[1]["error"]
     assert math.isclose(float(rows[1]["a"]), -1.0)
+
+
+# -- real runs --------------------------------------------------------------------------------
+
+DRIVE_CHAIN = """
+[simulation]
+stop = 1.0
+step = 0.002
+auto_connect = false
+[fmus.d1]
+path = "{drive}"
+[fmus.d1.parameters]
+T_drive = 0.05
+F_ref = 1000.0
+[fmus.d2]
+path = "{drive}"
+[fmus.d2.parameters]
+dF_max = 1.0e5
+[[connections]]
+from = "d1.F"
+to = "d2.F_ref"
+"""
+
+SMALL_SWEEP = """
+[sweep]
+base = "chain.toml"
+seed = 11
+samples = 2
+[grid]
+"d1.F_max" = [500.0, 2000.0]
+"d2.dF_max" = [1.0e5, -5.0]
+[random."d2.T_drive"]
+dist = "uniform"
+low = 0.01
+high = 0.1
+"""
+
+
+def small_sweep(tmp_path: Path, drive: Path) -> sw.SweepSpec:
+    """A 2 x 2 grid (one impossible value: dF_max < 0) plus 2 random samples over two
+    chained Drive FMUs: d1 follows a 1000 N command saturated at F_max, d2 follows d1."""
+    (tmp_path / "chain.toml").write_text(DRIVE_CHAIN.format(drive=drive.as_posix()))
+    p = tmp_path / "small_sweep.toml"
+    p.write_text(SMALL_SWEEP)
+    return sw.load_sweep(p)
+
+
+def check_small_sweep(outcome: sw.SweepOutcome) -> None:
+    """Every variant recorded once; the impossible ones failed naming the parameter; the
+    others reached the saturated command (1 s >> the drive lags, so within 1 N)."""
+    import os
+
+    recs = outcome.records
+    assert sorted(recs) == ["g0000", "g0001", "g0002", "g0003", "r0000", "r0001"]
+    for vid, r in recs.items():
+        assert r["pid"] != os.getpid()  # ran in a worker process
+        if r["values"]["d2.dF_max"] < 0:
+            assert r["status"] == "failed"
+            assert "dF_max" in r["error"] and "-5" in r["error"]
+        else:
+            assert r["status"] == "ok", (vid, r["error"])
+            expected = min(1000.0, r["values"]["d1.F_max"])
+            assert r["metrics"]["peak_force.d2.F"] == pytest.approx(expected, abs=1.0)
+    rows = list(csv.DictReader(outcome.csv.open()))
+    assert len(rows) == 6 and len({r["variant"] for r in rows}) == 6
+    assert {r["variant"]: r["status"] for r in rows} == {
+        vid: r["status"] for vid, r in recs.items()}
+    r0 = next(r for r in rows if r["variant"] == "r0000")
+    assert 0.01 <= float(r0["d2.T_drive"]) <= 0.1
+
+
+def test_small_sweep_with_two_workers_failure_and_resume(tmp_path: Path,
+                                                         fmu_paths: dict[str, Path]) -> None:
+    spec = small_sweep(tmp_path, fmu_paths["Drive"])
+    out = tmp_path / "out"
+    outcome = sw.run_sweep(spec, out, workers=2, progress=False)
+    check_small_sweep(outcome)
+    assert len(outcome.ran) == 6 and outcome.skipped == []
+    lines = (out / sw.RESULTS_JSONL).read_text().splitlines()
+    assert len(lines) == 6
+
+    # Interrupted sweep: keep 3 finished variants and half a line, then resume.
+    kept = lines[:3]
+    (out / sw.RESULTS_JSONL).write_text("\n".join(kept) + "\n" + lines[3][:20])
+    again = sw.run_sweep(spec, out, workers=2, resume=True, progress=False)
+    kept_ids = {json.loads(line)["id"] for line in kept}
+    assert set(again.skipped) == kept_ids
+    assert sorted(again.ran) == sorted(set(outcome.records) - kept_ids)  # 3 runs, not 6
+    check_small_sweep(again)
+    new_lines = (out / sw.RESULTS_JSONL).read_text().splitlines()
+    assert new_lines[:3] == kept  # finished variants were not run again
+    assert len([ln for ln in new_lines if ln.startswith("{") and ln.endswith("}")]) == 6
+
+    # Everything finished: a resume runs nothing; without --resume the folder is refused.
+    assert sw.run_sweep(spec, out, workers=2, resume=True, progress=False).ran == []
+    with pytest.raises(sw.SweepFileError, match="--resume"):
+        sw.run_sweep(spec, out, workers=2, progress=False)
+
+
+def test_resume_refuses_results_of_another_sweep(tmp_path: Path,
+                                                 fmu_paths: dict[str, Path]) -> None:
+    spec = small_sweep(tmp_path, fmu_paths["Drive"])
+    out = tmp_path / "out"
+    rec = {"id": "g0000", "kind": "grid", "values": {"d1.F_max": 123.0, "d2.dF_max": 1e5,
+                                                       "d2.T_drive": 0.01},
+           "status": "ok", "error": "", "metrics": {}}
+    out.mkdir()
+    (out / sw.RESULTS_JSONL).write_text(json.dumps(rec) + "\n")
+    with pytest.raises(sw.SweepFileError, match="not from this sweep"):
+        sw.run_sweep(spec, out, resume=True, progress=False)
+
+
+def test_names_unknown_to_the_base_scenario_exit_2(tmp_path: Path, capsys,
+                                                   fmu_paths: dict[str, Path]) -> None:
+    spec = small_sweep(tmp_path, fmu_paths["Drive"])
+    for text, key in ((SMALL_SWEEP.replace('"d1.F_max"', '"d3.F_max"'), "grid.d3.F_max"),
+                      (SMALL_SWEEP.replace('"d1.F_max"', '"d1.F_maxx"'), "grid.d1.F_maxx"),
+                      # drive_lag sets d2.T_drive as well: two variables, one parameter.
+                      (SMALL_SWEEP.replace('[random."d2.T_drive"]', "[random.drive_lag]")
+                       .replace('"d1.F_max" = [500.0, 2000.0]', '"d2.T_drive" = [0.1, 0.2]'),
+                       "sets d2.T_drive")):
+        spec.path.write_text(text)
+        assert sw.main([str(spec.path), "--out", str(tmp_path / "o")]) == 2
+        assert key in capsys.readouterr().err

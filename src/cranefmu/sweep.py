@@ -91,6 +91,8 @@ DERIVED_VARIABLES: dict[str, str] = {
     "drive_lag": "s",
 }
 _FRICTION_WORDS = ("friction", "coulomb", "viscous", "stribeck")
+#: Keys of [set] (and of the command line) passed to the config as they are, not parameters.
+_CONFIG_KEYS = ("stop", "step", "fmu_dir")
 RESULTS_JSONL = "results.jsonl"
 RESULTS_CSV = "results.csv"
 #: Exit code of the command line for a bad sweep file (the config checker's code).
@@ -289,7 +291,8 @@ def load_sweep(path: Path | str) -> SweepSpec:
     if not isinstance(fixed, dict):
         raise _fail("set", fixed, "expected a table of 'instance.parameter' = value")
     for k, v in fixed.items():
-        _check_variable_name(f"set.{k}", k)
+        if k not in _CONFIG_KEYS:
+            _check_variable_name(f"set.{k}", k)
         if not isinstance(v, (int, float, str)) or isinstance(v, bool):
             raise _fail(f"set.{k}", v, "expected a number or a string")
     fixed = dict(fixed)
@@ -406,17 +409,16 @@ def inspect_base(spec: SweepSpec) -> BaseInfo:
         SweepFileError: A variable names an unknown instance or parameter, or a derived
             variable has no FMU to act on.
     """
-    from fmpy import read_model_description
-
     from .config import load_config
+    from .master import read_model_description
 
     scenario = load_config(spec.base, _config_overrides(spec.fixed) or None)
     models: dict[str, str] = {}
     params: dict[str, dict[str, Any]] = {}
     units: dict[str, dict[str, str]] = {}
     for f in _scenario_fmus(scenario):
-        md = read_model_description(str(f.path))
-        models[f.name] = md.coSimulation.modelIdentifier if md.coSimulation else md.modelName
+        md = read_model_description(f.path)
+        models[f.name] = md.modelName
         ps: dict[str, Any] = {}
         us: dict[str, str] = {}
         for v in md.modelVariables:
@@ -433,9 +435,18 @@ def inspect_base(spec: SweepSpec) -> BaseInfo:
     for section, names in (("set", list(spec.fixed)), ("grid", [n for n, _ in spec.grid]),
                            ("random", [r.name for r in spec.random])):
         for name in names:
-            if name == "stop" and section == "set":
+            if section == "set" and name in _CONFIG_KEYS:
                 continue
             _check_target(info, f"{section}.{name}", name)
+    # Two variables setting the same FMU parameter would silently overwrite each other.
+    owner: dict[str, str] = {}
+    probe = {**{k: v for k, v in spec.fixed.items() if k not in _CONFIG_KEYS},
+             **{n: base_value(info, n) for n in spec.variables}}
+    for name, value in probe.items():
+        for target in variant_parameters(info, {name: value}):
+            if target in owner and owner[target] != name:
+                raise _fail(name, name, f"sets {target}, which '{owner[target]}' sets too")
+            owner[target] = name
     return info
 
 
@@ -724,7 +735,10 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, workers: int | None = Non
         stream = _iter_dask(tasks, scheduler) if scheduler else _iter_local(tasks, n_workers)
         bar = tqdm(total=len(tasks), unit="variant", desc="sweep", dynamic_ncols=True,
                    disable=_quiet() if progress is None else not progress)
-        with open(out_dir / RESULTS_JSONL, "a") as fh:
+        jsonl = out_dir / RESULTS_JSONL
+        with open(jsonl, "a") as fh:
+            if jsonl.stat().st_size and not _ends_with_newline(jsonl):
+                fh.write("\n")  # after a write cut short: never extend the broken line
             for rec in stream:
                 # One line per variant as soon as it finishes: a crash loses nothing else.
                 fh.write(json.dumps(rec, default=_json_default) + "\n")
@@ -740,6 +754,12 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, workers: int | None = Non
     csv_path = write_table(records.values(), spec.variables, out_dir / RESULTS_CSV)
     plots = write_plots(spec, list(records.values()), out_dir)
     return SweepOutcome(out_dir, records, ran, skipped, csv_path, plots)
+
+
+def _ends_with_newline(path: Path) -> bool:
+    with open(path, "rb") as fh:
+        fh.seek(-1, os.SEEK_END)
+        return fh.read(1) == b"\n"
 
 
 def _json_default(o: Any) -> Any:
@@ -877,10 +897,15 @@ def summary(spec: SweepSpec, outcome: SweepOutcome) -> str:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     try:
         spec = load_sweep(args.sweep)
+        extra: dict[str, Any] = {}
         if args.stop is not None:
             if not args.stop > 0:
                 raise _fail("--stop", args.stop, "must be > 0 s")
-            spec = SweepSpec(**{**spec.__dict__, "fixed": {**spec.fixed, "stop": args.stop}})
+            extra["stop"] = args.stop
+        if args.fmu_dir is not None:
+            extra["fmu_dir"] = str(Path(args.fmu_dir).resolve())
+        if extra:
+            spec = SweepSpec(**{**spec.__dict__, "fixed": {**spec.fixed, **extra}})
         out = Path(args.out) if args.out else Path("sweeps") / spec.path.stem
         outcome = run_sweep(spec, out, workers=args.workers, scheduler=args.scheduler,
                             resume=args.resume)
@@ -905,6 +930,8 @@ def add_sweep_commands(subparsers: Any) -> None:
                    help="continue a sweep in --out, skipping finished variants")
     p.add_argument("--stop", type=float, default=None,
                    help="stop time of every variant, s (overrides the sweep file)")
+    p.add_argument("--fmu-dir", default=None,
+                   help="folder replacing .../fmus/ in the base config's FMU paths")
     p.set_defaults(func=_cmd_sweep)
 
 
