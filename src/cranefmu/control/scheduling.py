@@ -9,9 +9,12 @@ the operating point ``(m_l, l_s)`` that places the four poles of the linearised 
 Design at each operating point:
 
 1. Target poles: two complex pairs ``omega_i (-zeta_i +- j sqrt(1 - zeta_i^2))`` with
-   ``omega_1 = f_1 omega_p``, ``omega_2 = max(f_2 omega_p, omega_min)`` and the open-loop sway
-   frequency ``omega_p = sqrt(g/l_s (1 + m_l/m_k))``; the characteristic polynomial is
-   ``s^4 + c3 s^3 + c2 s^2 + c1 s + c0``.
+   ``omega_1 = f_1 omega_p`` (sway pair), ``omega_2 = max(f_2 omega_0, omega_min)`` (position
+   pair), with the open-loop sway frequency ``omega_p = sqrt(g/l_s (1 + m_l/m_k))`` and the
+   load-pendulum frequency ``omega_0 = sqrt(g/l_s)``; the characteristic polynomial is
+   ``s^4 + c3 s^3 + c2 s^2 + c1 s + c0``. Scaling the position pair with ``omega_0`` rather
+   than ``omega_p`` keeps the position stiffness ``k1 = (f_1 f_2)^2 g (m_k + m_l)/l_s`` (for
+   ``omega_min = 0``) moderate for heavy loads on short ropes.
 2. Pole placement. The linearised design model (13) in its flat output, the load position
    ``y_l = q1 + l_s q2`` (``q2 = -y_l''/g``, ``q1 = y_l + l_s/g y_l''``), is
    ``m_k l_s/g y_l'''' + (m_l + m_k) y_l'' = F``; with ``F = -(k1 q1 + k2 q2 + k3 q1' + k4 q2')``::
@@ -26,7 +29,7 @@ Design at each operating point:
    of M_lin): ``a2`` from ``gamma`` (eq. 16), ``a1`` from ``delta = r2 P``, ``K`` from
    ``alpha = (r1 gamma + r2) K`` and ``K_d`` from ``beta``. ``gamma > 0`` needs
    ``l_s c1 > g c3``; for equal damping this is ``omega_1 omega_2 > g/l_s``, i.e.
-   ``f_1 f_2 (1 + m_l/m_k) > 1``.
+   ``f_1 f_2 sqrt(1 + m_l/m_k) > 1``.
 
 There is no table and no interpolation: :meth:`GainSchedule.gains` evaluates this closed form
 (a few dozen float operations, suitable for a 1 kHz controller), so points between the check
@@ -62,7 +65,8 @@ CONTROL_DESIGN_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("pbc_zeta_pos", 0.7, "1",
               "damping ratio of the closed-loop position pole pair", 0.45, 1.0),
     ParamSpec("pbc_f_pos", 1.2, "1",
-              "frequency of the position pole pair / open-loop sway frequency", 0.3, 4.0),
+              "frequency of the position pole pair / load pendulum frequency sqrt(g/l)",
+              0.3, 4.0),
     ParamSpec("pbc_omega_pos_min", 0.0, "rad/s",
               "lower limit of the position pole pair frequency (0: no limit)", 0.0, 20.0),
 )
@@ -141,8 +145,8 @@ class GainSchedule:
         return m_l, l_s
 
     def _omegas(self, m_l: float, l_s: float) -> tuple[float, float]:
-        wp = math.sqrt(self.g / l_s * (1.0 + m_l / self.m_k))
-        return self._f1 * wp, max(self._f2 * wp, self._w2min)
+        w0 = math.sqrt(self.g / l_s)
+        return self._f1 * w0 * math.sqrt(1.0 + m_l / self.m_k), max(self._f2 * w0, self._w2min)
 
     def model(self, m_l: float, l_s: float) -> AxisModel:
         """Design model at ``(m_l [kg], l_s [m])``, clamped to the scheduling range."""
