@@ -1,10 +1,18 @@
-"""The ``cranefmu`` command line."""
+"""The ``cranefmu`` command line.
+
+Exit codes: 0 ok, 1 simulation failure, 2 bad config or usage, 130 interrupted (Ctrl-C).
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import sys
 from pathlib import Path
+from typing import Any
+
+EXIT_OK, EXIT_SIM_FAILED, EXIT_CONFIG, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
@@ -12,24 +20,205 @@ def _cmd_build(args: argparse.Namespace) -> int:
 
     for path in build_all(Path(args.out), args.only or None):
         print(f"built {path}")
-    return 0
+    return EXIT_OK
+
+
+def _parse_sets(items: list[str] | None) -> dict[str, Any]:
+    """``--set key=value`` entries; values are read as TOML values, else as strings."""
+    from .config import tomllib
+
+    out: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, raw = item.partition("=")
+        if not sep or not key.strip():
+            raise ValueError(f"--set {item!r}: expected key=value (e.g. plant.m_load=500)")
+        try:
+            value = tomllib.loads(f"v = {raw}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw
+        out[key.strip()] = value
+    return out
+
+
+def _load(args: argparse.Namespace) -> Any:
+    from .config import ConfigError, load_scenario
+
+    try:
+        overrides = _parse_sets(getattr(args, "set", None))
+    except ValueError as exc:
+        raise ConfigError(args.config, "--set", str(exc)) from None
+    if getattr(args, "stop", None) is not None:
+        overrides["stop"] = args.stop
+    return load_scenario(Path(args.config), overrides or None, fmu_dir=args.fmu_dir)
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else f"{v:.6g}"
+    return str(v)
+
+
+_SUMMARY = (("max_error_3d", "max 3-D load error", 1e3, "mm"),
+            ("rms_error_3d", "RMS 3-D load error", 1e3, "mm"),
+            ("steady_state_error", "steady-state error", 1e3, "mm"),
+            ("residual_sway_deg", "residual sway", 1.0, "deg"),
+            ("max_skew", "max bridge skew", 1e3, "mm"),
+            ("wall_time_s", "wall time", 1.0, "s"),
+            ("real_time_factor", "real-time factor", 1.0, ""))
+
+
+def summary_table(metrics: dict[str, Any], limits: dict[str, float] | None = None) -> str:
+    """A short human-readable table of the main metrics (and limits when given)."""
+    from .metrics import check_limits
+
+    checks = {n: (lim, ok) for n, _v, lim, ok in check_limits(metrics, limits or {})}
+    lines = [f"{'metric':<22}{'value':>12}  unit  limit"]
+    for key, label, scale, unit in _SUMMARY:
+        if key not in metrics:
+            continue
+        extra = ""
+        if key in checks:
+            lim, ok = checks[key]
+            extra = f"{'>=' if key == 'real_time_factor' else '<='} {_fmt(lim * scale)}  " \
+                    f"{'ok' if ok else 'FAILED'}"
+        lines.append(f"{label:<22}{metrics[key] * scale:>12.4g}  {unit:<4}  {extra}".rstrip())
+    for key in sorted(k for k in metrics if k.startswith("peak_force.")):
+        lines.append(f"{'peak |' + key[11:] + '|':<22}{metrics[key] * 1e-3:>12.4g}  kN")
+    return "\n".join(lines)
+
+
+def _write_metrics(path: Path, metrics: dict[str, Any]) -> None:
+    clean = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+             for k, v in metrics.items()}
+    path.write_text(json.dumps(clean, indent=2) + "\n")
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .master import CoSimulationError, simulate_system
+    from .metrics import check_limits, compute_metrics
+    from .plots import make_plots
+
+    scenario = _load(args)
+    out = Path(args.out) if args.out else Path("results") / Path(args.config).stem
+    try:
+        results = simulate_system(scenario.system, out_dir=out, progress=True)
+    except CoSimulationError as exc:
+        partial = exc.partial
+        kind = "interrupted" if exc.interrupted else "simulation failed"
+        print(f"cranefmu run: {kind}: {exc.message}", file=sys.stderr)
+        if exc.instance:
+            print(f"  FMU: {exc.instance}   call: {exc.call}   time: {exc.time:.6g} s",
+                  file=sys.stderr)
+        n = len(partial) if partial is not None else 0
+        last = f" up to t = {partial.time[-1]:.6g} s" if n else ""
+        print(f"  partial results ({n} rows{last}) and error.json in {out}/", file=sys.stderr)
+        if partial is not None and n > 1 and not args.no_plots:
+            make_plots(partial, out / "plots")
+        return EXIT_INTERRUPTED if exc.interrupted else EXIT_SIM_FAILED
+    metrics = compute_metrics(results, scenario)
+    _write_metrics(out / "metrics.json", metrics)
+    plots = [] if args.no_plots else make_plots(results, out / "plots")
+    print(f"{args.config}: {len(results)} rows, t = {results.time[0]:g} … "
+          f"{results.time[-1]:g} s, {results.meta['algorithm']} "
+          f"({' -> '.join(results.meta['order'])})")
+    print(summary_table(metrics, scenario.metrics.limits))
+    print(f"results in {out}/ (results.csv, results.npz, metrics.json"
+          f"{', ' + str(len(plots)) + ' plots' if plots else ''})")
+    failed = [n for n, _v, _l, ok in check_limits(metrics, scenario.metrics.limits) if not ok]
+    if failed:
+        print(f"limits not met: {', '.join(failed)}")
+    return EXIT_OK
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from .master import check_system
+
+    scenario = _load(args)
+    info = check_system(scenario.system)
+    s = scenario.system
+    print(f"{args.config}: ok")
+    for f in s.fmus:
+        print(f"  {f.name:<14} {info['mds'][f.name].modelName:<18} {f.path}"
+              f"{'  (' + str(len(f.parameters)) + ' values set)' if f.parameters else ''}")
+    print(f"  {len(info['connections'])} connections "
+          f"({sum(c.explicit for c in info['connections'])} explicit); "
+          f"{len(info['unconnected'])} inputs keep their start values"
+          + (f": {', '.join(info['unconnected'])}" if info["unconnected"] else ""))
+    print(f"  {s.algorithm}, order {' -> '.join(info['order'])}, step {s.step:g} s, "
+          f"{s.start:g} … {s.stop:g} s, recording {len(info['record'])} variables")
+    return EXIT_OK
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from .plots import make_plots
+    from .results import Results
+
+    d = Path(args.dir)
+    npz = d / "results.npz"
+    if not npz.is_file():
+        print(f"cranefmu plot: {npz} does not exist (run `cranefmu run` first)",
+              file=sys.stderr)
+        return EXIT_CONFIG
+    plots = make_plots(Results.load(npz), d / "plots")
+    for p in plots:
+        print(f"wrote {p}")
+    return EXIT_OK
 
 
 def make_parser() -> argparse.ArgumentParser:
     """The argument parser of every sub-command."""
-    parser = argparse.ArgumentParser(prog="cranefmu", description=__doc__)
+    parser = argparse.ArgumentParser(prog="cranefmu", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("build", help="build the FMUs into fmus/")
     p.add_argument("--out", default="fmus", help="output folder (default: fmus)")
     p.add_argument("--only", nargs="*", help="build only these models (e.g. CranePlant)")
     p.set_defaults(func=_cmd_build)
+
+    def scenario_args(p: argparse.ArgumentParser) -> None:
+        p.add_argument("config", help="scenario config (.toml) or SSP archive (.ssp)")
+        p.add_argument("--fmu-dir", default=None,
+                       help="take FMUs that the config expects in a folder named fmus/ "
+                            "from this folder instead")
+        p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                       help="override a config value: inst.param=value, stop=2.0, "
+                            "simulation.algorithm='jacobi' (TOML values); repeatable")
+        p.add_argument("--stop", type=float, default=None, help="stop time, s")
+
+    p = sub.add_parser("run", help="run a scenario: results, metrics and plots")
+    scenario_args(p)
+    p.add_argument("--out", default=None, help="output folder (default: results/<config stem>)")
+    p.add_argument("--no-plots", action="store_true", help="skip the plots")
+    p.set_defaults(func=_cmd_run)
+    p = sub.add_parser("check", help="check a scenario config and its FMUs; run nothing")
+    scenario_args(p)
+    p.set_defaults(func=_cmd_check)
+    p = sub.add_parser("plot", help="redraw the plots of a results folder")
+    p.add_argument("dir", help="folder written by `cranefmu run`")
+    p.set_defaults(func=_cmd_plot)
+    try:  # SSP export lives in its own module (optional)
+        from .ssp import add_ssp_commands
+    except ImportError:
+        pass
+    else:
+        add_ssp_commands(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``cranefmu`` console script; returns the exit code."""
+    from .config import ConfigError
+    from .master import SystemDefinitionError
+
     args = make_parser().parse_args(argv)
-    return int(args.func(args))
+    try:
+        return int(args.func(args))
+    except (ConfigError, SystemDefinitionError) as exc:
+        print(f"cranefmu {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_CONFIG
+    except KeyboardInterrupt:
+        print(f"cranefmu {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":
