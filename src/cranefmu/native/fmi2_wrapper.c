@@ -147,29 +147,39 @@ static fmi2Status map_status(fmi2Status s) {
     return (s == fmi2Discard || s == fmi2Fatal) ? fmi2Error : s;
 }
 
+/* Formats the inner library's message and hands the host the finished text as the format
+ * argument with '%' doubled and no variable arguments: printf-style hosts print it right, and
+ * hosts that cannot read variable arguments (ctypes callbacks such as fmpy's) still get the
+ * whole message. */
 static void own_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
                        fmi2String category, fmi2String message, ...) {
     Wrapper *w = (Wrapper *)env;
     if (w == NULL || w->user.logger == NULL) return;
-    char small[1024];
-    char *text = small;
-    va_list ap, ap2;
+    va_list ap;
     va_start(ap, message);
-    va_copy(ap2, ap);
-    int n = vsnprintf(small, sizeof small, message ? message : "", ap);
-    if (n >= (int)sizeof small) {
-        text = malloc((size_t)n + 1);
-        if (text != NULL) vsnprintf(text, (size_t)n + 1, message, ap2);
-        else text = small;
-    }
-    va_end(ap2);
+    char *text = NULL;
+    if (vasprintf(&text, message ? message : "", ap) < 0) text = NULL;
     va_end(ap);
+    const char *src = text ? text : (message ? message : "");
+    size_t n = 0;
+    for (const char *p = src; *p; ++p) n += (*p == '%') ? 2 : 1;
+    char *escaped = malloc(n + 1);
+    if (escaped != NULL) {
+        char *q = escaped;
+        for (const char *p = src; *p; ++p) {
+            *q++ = *p;
+            if (*p == '%') *q++ = '%';
+        }
+        *q = '\0';
+    }
     fmi2Status mapped = map_status(status);
     /* pythonfmu logs exceptions with an empty category; name the one a host filters on. */
     if (mapped != status && (category == NULL || category[0] == '\0'))
         category = "logStatusError";
-    w->user.logger(w->user.componentEnvironment, instance, mapped, category, "%s", text);
-    if (text != small) free(text);
+    w->user.logger(w->user.componentEnvironment, instance, mapped, category,
+                   escaped ? escaped : "cranefmu: out of memory formatting a log message");
+    free(escaped);
+    free(text);
 }
 
 EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
@@ -186,7 +196,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
     if (inner_lib == NULL) {
         if (functions != NULL && functions->logger != NULL)
             functions->logger(functions->componentEnvironment, instanceName, fmi2Error,
-                              "logStatusError", "%s", load_error);
+                              "logStatusError", load_error);
         else
             fprintf(stderr, "%s\n", load_error);
         return NULL;
