@@ -79,7 +79,7 @@ PLANT_PARAMS: tuple[ParamSpec, ...] = (
               -1e4, 1e4),
     ParamSpec("phi_x0", 0.0, "rad", "initial rope angle phi_x", -1.0, 1.0),
     ParamSpec("phi_y0", 0.0, "rad", "initial rope angle phi_y", -1.0, 1.0),
-    ParamSpec("g", 9.81, "m/s2", "gravitational acceleration", 1.0, 30.0),
+    ParamSpec("g", 9.81, "m/s^2", "gravitational acceleration", 1.0, 30.0),
     ParamSpec("T_hoist", 0.05, "s", "time constant of the hoist's speed loop", 1e-3, 10.0),
     ParamSpec("v_hoist_max", 0.5, "m/s", "hoist rope-speed limit (command saturation)",
               0.0, 5.0, min_open=True),
@@ -504,7 +504,7 @@ class CranePlantModel:
                                      ("v_hoist_ref", v_hoist_ref, V_HOIST_REF_ABS_LIMIT,
                                       "m/s")):
             if not (math.isfinite(val) and abs(val) <= lim):
-                raise InputError(f"input '{name}' = {val!r} {unit} at t = {t:.6g} s is outside "
+                raise InputError(f"input '{name}' = {val:.6g} {unit} at t = {t:.6g} s is outside "
                                  f"[-{lim:g}, {lim:g}] {unit}")
         if not (math.isfinite(h) and h > 0.0):
             raise InputError(f"step size h = {h!r} s at t = {t:.6g} s must be finite and > 0")
