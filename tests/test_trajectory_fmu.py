@@ -1,9 +1,8 @@
 """CraneTrajectory.fmu through fmpy.simulate_fmu: outputs equal the Python planner; bad paths
 and parameters make initialisation fail with the planner's message, never crash the host.
 
-Each simulation runs in its own Python process: with pythonfmu 0.7.0 a second instantiation
-of an FMU in a process after fmpy unloaded the first one fails ("findClass"), and a crash
-there must show as a failed test rather than kill pytest.
+Each simulation runs in its own Python process, so that a crash of the host shows as a
+failed test rather than killing pytest, and every run starts from a fresh interpreter.
 """
 
 from __future__ import annotations
@@ -41,8 +40,8 @@ _RUNNER = textwrap.dedent(
     with open(out + ".json", "w") as f:
         json.dump(report, f)
     sys.stdout.flush()
-    # Skip interpreter teardown: pythonfmu 0.7.0 can crash there after fmpy unloaded the
-    # library, which is not what these tests are about (the report is already written).
+    # Skip interpreter teardown: with pythonfmu 0.7.0 it occasionally aborts after fmpy
+    # unloaded the library (seen for every FMU, ~1 run in 25); the report is written.
     os._exit(0)
     """
 )
@@ -118,3 +117,20 @@ def test_refused_path_fails_initialisation_with_message(fmu_paths, tmp_path, sta
     assert refused, report["messages"]
     for pat in patterns:
         assert pat in refused[0], (pat, refused[0])
+
+
+def test_model_description_declares_the_contract(fmu_paths) -> None:
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu_paths["CraneTrajectory"]))
+    by_name = {v.name: v for v in md.modelVariables}
+    units = {0: "m", 1: "m/s", 2: "m/s2", 3: "m/s3", 4: "m/s4"}
+    for name in OUTPUT_NAMES:
+        v = by_name[name]
+        k = int(name[-1]) if "_d" in name else 0
+        assert (v.causality, v.type, v.unit) == ("output", "Real", units[k]), name
+    assert not [v for v in md.modelVariables if v.causality == "input"]
+    path = by_name["path"]
+    assert (path.causality, path.type) == ("parameter", "String")
+    assert json.loads(path.start) == json.loads(REFERENCE_PATH)
+    assert by_name["v_max_x"].unit == "m/s" and by_name["j_max_z"].unit == "m/s3"
