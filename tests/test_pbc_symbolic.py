@@ -36,7 +36,8 @@ def grad(f: sp.Expr) -> sp.Matrix:
 
 
 def zero(expr: sp.Expr) -> bool:
-    return sp.simplify(sp.together(sp.expand(expr))) == 0
+    # Every identity here is rational in the symbols and in sin q2, cos q2: cancel suffices.
+    return sp.cancel(sp.together(expr)) == 0
 
 
 def test_vd_solves_matching_condition_11() -> None:
