@@ -35,13 +35,14 @@ def bridge_momenta(m_b: float, m_k: float, v_br: float, v_bl: float, y_k: float,
                    l_br: float) -> tuple[float, float]:
     """Generalised momenta ``(p_c, p_d)`` of bridge + trolley for ``x_c`` and ``x_d``.
 
-    Kinetic energy ``T = m_b/2 (ẋ_c² + ẋ_d²/12) + m_k/2 (ẋ_c + s ẋ_d)²`` (uniform rod plus the
-    trolley at ``x_k = x_c + s x_d``, eq. 26) gives ``p_c = m_b ẋ_c + m_k ẋ_k`` and
-    ``p_d = m_b ẋ_d/12 + m_k s ẋ_k``. T does not depend on x_c, x_d, so Lagrange reads
-    ``ṗ_c = Q_c``, ``ṗ_d = Q_d`` with ``Q_c = F_r + F_l − friction + T_x`` and
-    ``Q_d = (F_l − F_r)/2 − (friction_l − friction_r)/2 + s T_x`` (``T_x`` the rope force on the
-    trolley in x); the load enters only through the measured rope force. The trolley's
-    ``ẏ_k x_d`` term of ẋ_k is left out (it is second order in the small skew).
+    Kinetic energy ``T = m_b/2 (ẋ_c² + ẋ_d²/12) + m_k/2 ẋ_k²`` (uniform rod plus the trolley at
+    ``x_k = x_c + s x_d``, eq. 26, ``ẋ_k = ẋ_c + s ẋ_d + ṡ x_d``) gives ``p_c = m_b ẋ_c + m_k ẋ_k``
+    and ``p_d = m_b ẋ_d/12 + m_k s ẋ_k``. Lagrange reads ``ṗ_c = Q_c`` and
+    ``ṗ_d = Q_d + ∂T/∂x_d`` with ``∂T/∂x_d = m_k ẋ_k ṡ`` (:func:`skew_coupling_force`),
+    ``Q_c = F_r + F_l − friction + T_x`` and ``Q_d = (F_l − F_r)/2 − (friction_l − friction_r)/2
+    + s T_x`` (``T_x`` the rope force on the trolley in x); the load enters only through the
+    measured rope force. The ``ṡ x_d`` term of ẋ_k is left out of the momenta (second order
+    in the small skew).
 
     Args:
         m_b: bridge mass, kg.  m_k: trolley mass, kg.
@@ -55,6 +56,17 @@ def bridge_momenta(m_b: float, m_k: float, v_br: float, v_bl: float, y_k: float,
     v_d = v_bl - v_br
     v_k = v_c + s * v_d
     return m_b * v_c + m_k * v_k, m_b * v_d / 12.0 + m_k * s * v_k
+
+
+def skew_coupling_force(m_k: float, v_xk: float, v_k: float, l_br: float) -> float:
+    """``∂T/∂x_d = m_k ẋ_k ṡ`` (N), the skew-coordinate force of a trolley moving along the
+    bridge (see :func:`bridge_momenta`).
+
+    Args:
+        m_k: trolley mass, kg.  v_xk: trolley x velocity, m/s.  v_k: trolley velocity along
+        the bridge, m/s.  l_br: span, m.
+    """
+    return m_k * v_xk * v_k / l_br
 
 
 def sync_pd(phi_xb: float, dphi_xb: float, K_p: float, K_d: float) -> float:

@@ -229,7 +229,7 @@ class CraneController:
         # What acted over the last step (for the observers): limited forces, their friction
         # feedforward parts and the rope-force terms at the last sample.
         self._last = {"F_y": 0.0, "F_r": 0.0, "F_l": 0.0, "ffc_y": 0.0, "ffc_r": 0.0,
-                      "ffc_l": 0.0, "T_y": 0.0, "T_x": 0.0, "sT_x": 0.0}
+                      "ffc_l": 0.0, "T_y": 0.0, "T_x": 0.0, "Q_d": 0.0}
 
     @staticmethod
     def _friction_params(p: Mapping[str, float], drive: str) -> dict[str, float]:
@@ -297,20 +297,26 @@ class CraneController:
                                      m["v_bridge_left"], m["y_trolley"], self.l_b)
 
     def _rope_terms(self, m: Mapping[str, float]) -> tuple[float, float, float]:
-        """Rope force on the trolley: (T_y, T_x, s T_x) in N (interface angle definitions)."""
+        """Known forces on trolley/bridge besides the drives, N: rope force on the trolley in
+        y and x (interface angle definitions) and the skew-coordinate force
+        ``s T_x + ∂T/∂x_d`` (:func:`.bridge.bridge_momenta`)."""
         F, px, py = m["F_rope"], m["phi_x"], m["phi_y"]
+        y, v_y = m["y_trolley"], m["v_trolley"]
         t_x = F * math.sin(px) * math.cos(py)
-        return F * math.sin(py), t_x, t_x * m["y_trolley"] / self.l_b
+        v_xk = bridge.trolley_x_rate(m["x_bridge_right"], m["x_bridge_left"],
+                                     m["v_bridge_right"], m["v_bridge_left"], y, v_y, self.l_b)
+        q_d = t_x * y / self.l_b + bridge.skew_coupling_force(self.m_k, v_xk, v_y, self.l_b)
+        return F * math.sin(py), t_x, q_d
 
     def _update_observers(self, dt: float, m: Mapping[str, float]) -> None:
-        t_y, t_x, st_x = self._rope_terms(m)
+        t_y, t_x, q_d = self._rope_terms(m)
         last = self._last
         # Mean generalised forces over the step: forces held, rope terms trapezoidal.
         u_y = last["F_y"] - last["ffc_y"] + 0.5 * (last["T_y"] + t_y)
         u_c = (last["F_r"] + last["F_l"] - last["ffc_r"] - last["ffc_l"]
                + 0.5 * (last["T_x"] + t_x))
         u_d = (0.5 * (last["F_l"] - last["F_r"]) - 0.5 * (last["ffc_l"] - last["ffc_r"])
-               + 0.5 * (last["sT_x"] + st_x))
+               + 0.5 * (last["Q_d"] + q_d))
         p_c, p_d = self._momenta(m)
         self.obs_y.update(dt, self.m_k * m["v_trolley"], u_y)
         self.obs_c.update(dt, p_c, u_c)
@@ -370,8 +376,7 @@ class CraneController:
         skew = xl - xr
         m_phi = (bridge.sync_pd(skew / self.l_b, (vl - vr) / self.l_b, p["sync_K_p"],
                                 p["sync_K_d"])
-                 + yaw_torque_feedforward(self.m_k, m_l, y, v_y, ds.x_k.d1, ds.x_k.d2,
-                                          ds.a_load[0]))
+                 + yaw_torque_feedforward(self.m_k, m_l, y, ds.x_k.d2, ds.a_load[0]))
         u_r, u_l = bridge.force_split(upbc_x + uff_x + uid_x, m_phi, self.l_b)
         # Observed disturbances of centre (sum) and skew (half difference) -> per drive.
         d_c, d_d = self.obs_c.d_hat, self.obs_d.d_hat
@@ -382,9 +387,9 @@ class CraneController:
         v_h = hoist_speed_command(ds.l.d0, ds.l.d1, ds.l.d2, m["l_rope"], p["k_hoist"],
                                   p["model_T_hoist"], p["v_hoist_max"])
 
-        t_y, t_x, st_x = self._rope_terms(m)
+        t_y, t_x, q_d = self._rope_terms(m)
         self._last = {"F_y": F_y, "F_r": F_r, "F_l": F_l, "ffc_y": uffc_y, "ffc_r": ffc_r,
-                      "ffc_l": ffc_l, "T_y": t_y, "T_x": t_x, "sT_x": st_x}
+                      "ffc_l": ffc_l, "T_y": t_y, "T_x": t_x, "Q_d": q_d}
         out = {
             "F_trolley": F_y, "F_bridge_right": F_r, "F_bridge_left": F_l, "v_hoist_ref": v_h,
             "u_pbc_x": upbc_x, "u_id_x": uid_x, "u_ffc_x": ffc_r + ffc_l, "u_ff_x": uff_x,

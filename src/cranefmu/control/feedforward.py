@@ -170,24 +170,23 @@ def inverse_dynamics_linear(m_k: float, m_l: float, l_s: float, y_l_dd: float,
     return (m_k + m_l) * y_l_dd + m_k * (l_s / g) * y_l_d4
 
 
-def yaw_torque_feedforward(m_k: float, m_l: float, y_k: float, y_k_d: float,
-                           x_k_d: float, x_k_dd: float, x_l_dd: float) -> float:
+def yaw_torque_feedforward(m_k: float, m_l: float, y_k: float, x_k_dd: float,
+                           x_l_dd: float) -> float:
     """Bridge yaw torque that keeps the skew zero with an eccentric trolley (N·m).
 
     With ``x_c`` the bridge centre, ``x_d = x_bl − x_br`` the skew and ``s = y_k / l_br``, the
-    trolley moves in x as ``x_k = x_c + s x_d`` (eq. 26). Lagrange for ``x_d`` with the kinetic
-    energy ``m_b/2 (ẋ_c² + ẋ_d²/12) + m_k/2 ẋ_k²`` gives ``ṗ_d = (F_l − F_r)/2 + s T_x`` with
-    ``p_d = m_b ẋ_d / 12 + m_k s ẋ_k`` and ``T_x = −m_l ẍ_l`` the rope force on the trolley.
-    Along a skew-free trajectory (``x_d ≡ 0``) the torque ``m_φ = (l_br/2)(F_l − F_r)`` of eq. (25)
-    must therefore be ``m_φ = m_k (ẏ_k ẋ_k + y_k ẍ_k) + m_l y_k ẍ_l``.
+    trolley moves in x as ``x_k = x_c + s x_d`` (eq. 26), so the force ``R = m_k ẍ_k + m_l ẍ_l``
+    that accelerates trolley and load in x is shared by the drives as ``(1/2 − s) R`` (right)
+    and ``(1/2 + s) R`` (left). The skew equation of the uniform bridge is then
+    ``m_b ẍ_d / 12 = (F_l − F_r)/2 − s R``; along a skew-free trajectory (``x_d ≡ 0``) the
+    torque ``m_φ = (l_br/2)(F_l − F_r)`` of eq. (25) must be ``m_φ = y_k (m_k ẍ_k + m_l ẍ_l)``.
 
     Args:
-        m_k: trolley mass, kg.  m_l: load mass, kg.
-        y_k: trolley position on the bridge, m.  y_k_d: its rate, m/s.
-        x_k_d: desired trolley x velocity, m/s.  x_k_dd: its acceleration, m/s².
+        m_k: trolley mass, kg.  m_l: load mass, kg.  y_k: trolley position on the bridge, m.
+        x_k_dd: desired trolley x acceleration, m/s².
         x_l_dd: desired load x acceleration, m/s².
     """
-    return m_k * (y_k_d * x_k_d + y_k * x_k_dd) + m_l * y_k * x_l_dd
+    return y_k * (m_k * x_k_dd + m_l * x_l_dd)
 
 
 def friction_feedforward(friction: Callable[[float], float], v_desired: float) -> float:
