@@ -43,6 +43,21 @@ def zero(expr: sp.Expr) -> bool:
 def test_vd_solves_matching_condition_11() -> None:
     lhs = (G_perp * (grad(V) - Md * M.inv() * grad(Vd)))[0]
     assert zero(lhs)
+    # Eq. (16): any Gamma = f(q2 + gamma q1) solves it, not only the quadratic of eq. (19).
+    f = sp.Function("f")
+    vd_generic = P * sp.cos(q2) + f(q2 + gamma * q1)
+    lhs = (G_perp * (grad(V) - Md * M.inv() * grad(vd_generic)))[0]
+    derivs = lhs.atoms(sp.Subs)
+    assert len(derivs) == 1  # f'(q2 + gamma q1), the same in both partial derivatives
+    assert zero(lhs.subs(derivs.pop(), sp.Symbol("fprime")))
+
+
+def test_eq23_as_printed_is_damping_injection_6() -> None:
+    definition = -Kd * (G.T * Md.inv() * M * dq)[0]  # eq. (6), p = M_lin q'
+    den = a1 * a3 - a2**2
+    printed = -Kd * (((m_l + m_k) * dq1 + m_l * l * dq2) * a3 / den
+                     - (m_l * l * dq1 + m_l * l**2 * dq2) * a2 / den)
+    assert zero(printed - definition)
 
 
 def test_eq15_is_condition_11_written_out() -> None:
