@@ -572,28 +572,39 @@ def load_ssp(path: Path | str, *, extract_to: Path | str | None = None) -> Any:
 
 
 def _cmd_export_ssp(args: argparse.Namespace) -> int:
-    from .config import load_config
+    import sys
 
-    scenario = load_config(Path(args.config), getattr(args, "set", None) or None)
-    out = export_ssp(scenario.system, Path(args.out), name=args.name or Path(args.config).stem)
+    from .cli import EXIT_CONFIG, EXIT_OK, _load
+
+    scenario = _load(args)  # the same config, --set, --stop and --fmu-dir as `cranefmu run`
+    try:
+        out = export_ssp(scenario.system, Path(args.out),
+                         name=args.name or Path(args.config).stem)
+    except SspError as exc:
+        print(f"cranefmu export-ssp: error: {exc}", file=sys.stderr)
+        return EXIT_CONFIG
     print(f"wrote {out}")
-    return 0
+    return EXIT_OK
 
 
 def add_ssp_commands(subparsers: Any) -> None:
-    """Add ``export-ssp`` to the ``cranefmu`` sub-command parsers.
+    """Add ``export-ssp CONFIG OUT.ssp`` to the ``cranefmu`` sub-command parsers.
 
     Args:
         subparsers: The object ``ArgumentParser.add_subparsers()`` returned.
     """
     p = subparsers.add_parser(
-        "export-ssp", help="write a config as an SSP 1.0 archive (FMUs, connections, "
-        "parameter sets, default experiment)")
+        "export-ssp", help="write a scenario as an SSP 1.0 archive (FMUs, connections, "
+        "parameter sets, default experiment) for other co-simulation tools")
     p.add_argument("config", help="scenario config (.toml)")
     p.add_argument("out", help="archive to write (.ssp)")
     p.add_argument("--name", help="system name in the SSD (default: the config's file name)")
+    p.add_argument("--fmu-dir", default=None,
+                   help="take FMUs that the config expects in a folder named fmus/ from this "
+                        "folder instead")
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
-                   help="override a config entry (as for 'cranefmu run')")
+                   help="override a config value (as for 'cranefmu run'); repeatable")
+    p.add_argument("--stop", type=float, default=None, help="stop time, s")
     p.set_defaults(func=_cmd_export_ssp)
 
 
