@@ -215,8 +215,9 @@ class GainSchedule:
         return (np.linspace(*self.m_load_range, n), np.linspace(*self.l_rope_range, n))
 
     def check(self, n: int | None = None) -> None:
-        """Design conditions and pole bound at every node of an ``n x n`` grid and at every
-        cell midpoint (``(2n-1)^2`` points).
+        """Design conditions and pole bound at every node of an ``n x n`` grid, at every cell
+        midpoint (``(2n-1)^2`` points) and along a dense load-mass sweep at the shortest and
+        longest rope (with ``omega_min = 0`` the conditions depend on ``m_l/m_k`` only).
 
         Pole bound: every designed pole has damping ratio >= :data:`ZETA_MIN` and real part
         <= :data:`REAL_PART_MAX` 1/s.
@@ -225,21 +226,25 @@ class GainSchedule:
             DesignConditionError: The first failing condition with operating point and values.
         """
         m_vals, l_vals = self.grid(2 * (self.grid_points if n is None else int(n)) - 1)
-        for m_l in m_vals:
-            for l_s in l_vals:
-                m_l_f, l_s_f = float(m_l), float(l_s)
-                gains = self.gains(m_l_f, l_s_f)
-                check_design_conditions(AxisModel(self.m_k, m_l_f, l_s_f, self.g), gains,
-                                        where="gain schedule")
-                for w, z in zip(self._omegas(m_l_f, l_s_f), (self._z1, self._z2), strict=True):
-                    if not (z >= ZETA_MIN and -z * w <= REAL_PART_MAX):
-                        raise DesignConditionError(
-                            f"closed-loop pole bound (damping >= {ZETA_MIN:g}, real part <= "
-                            f"{REAL_PART_MAX:g} 1/s) violated at m_k = {self.m_k:g} kg, "
-                            f"m_l = {m_l_f:g} kg, l_s = {l_s_f:g} m: pole pair omega = "
-                            f"{w:.6g} rad/s, zeta = {z:.6g}, real part {-z * w:.6g} 1/s; "
-                            f"raise pbc_f_sway/pbc_f_pos, pbc_omega_pos_min or the damping"
-                        )
+        points = [(float(m), float(ls)) for m in m_vals for ls in l_vals]
+        dense_m = np.linspace(*self.m_load_range, 257)
+        points += [(float(m), ls) for m in dense_m for ls in self.l_rope_range]
+        for m_l, l_s in points:
+            self._check_point(m_l, l_s)
+
+    def _check_point(self, m_l: float, l_s: float) -> None:
+        gains = self.gains(m_l, l_s)
+        check_design_conditions(AxisModel(self.m_k, m_l, l_s, self.g), gains,
+                                where="gain schedule")
+        for w, z in zip(self._omegas(m_l, l_s), (self._z1, self._z2), strict=True):
+            if not (z >= ZETA_MIN and -z * w <= REAL_PART_MAX):
+                raise DesignConditionError(
+                    f"closed-loop pole bound (damping >= {ZETA_MIN:g}, real part <= "
+                    f"{REAL_PART_MAX:g} 1/s) violated at m_k = {self.m_k:g} kg, "
+                    f"m_l = {m_l:g} kg, l_s = {l_s:g} m: pole pair omega = "
+                    f"{w:.6g} rad/s, zeta = {z:.6g}, real part {-z * w:.6g} 1/s; "
+                    f"raise pbc_f_sway/pbc_f_pos, pbc_omega_pos_min or the damping"
+                )
 
 
 @dataclass(frozen=True)
