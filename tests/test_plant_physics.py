@@ -269,20 +269,33 @@ def test_communication_step_does_not_change_result() -> None:
 
 
 def test_stiff_friction_smoothing_stays_stable() -> None:
-    """A 100x sharper friction sign forces a smaller substep; the result is converged."""
-    kw = dict(friction_v_smooth=1e-5, friction_scale=3.0, phi_y0=0.05)
-    plant = CranePlantModel(**kw)
-    assert plant.max_substep < 1e-3  # the stability bound is active
-    fine = CranePlantModel(**kw, max_substep=plant.max_substep / 4)
+    """A 10x sharper friction sign forces a smaller substep; the result is converged.
+
+    The bridge drives push below breakaway, so the bridge sits in the stiff near-rest
+    region of the smoothed friction, where RK4 at 1 ms would chatter.
+    """
+    kw = dict(friction_v_smooth=1e-4, friction_scale=1.5, phi_y0=0.05, phi_x0=0.02)
+    names = ("y_trolley", "v_trolley", "v_bridge_right", "v_bridge_left")
 
     def force(t: float) -> float:
-        return 6000.0 if t < 0.2 else 0.0
+        return 3000.0 if t < 0.2 else 0.0
 
-    rec = run(plant, 0.6, h=1e-2, F_trolley=force, record=("y_trolley", "v_trolley"))
-    ref = run(fine, 0.6, h=1e-2, F_trolley=force, record=("y_trolley", "v_trolley"))
-    assert np.ptp(rec[:, 1]) > 0.01  # it moved
-    np.testing.assert_allclose(rec[:, 1], ref[:, 1], atol=1e-5)
-    np.testing.assert_allclose(rec[:, 2], ref[:, 2], atol=1e-3)
+    def sim(max_substep: float | None = None) -> np.ndarray:
+        plant = CranePlantModel(**kw)
+        if max_substep is not None:
+            plant.max_substep = max_substep  # bypass the stability bound on purpose
+        return run(plant, 1.0, h=1e-2, F_trolley=force, F_bridge_right=300.0,
+                   F_bridge_left=300.0, record=names)
+
+    auto = CranePlantModel(**kw).max_substep
+    assert auto < 1e-3  # the stability bound is active
+    rec, ref, naive = sim(), sim(auto / 4), sim(1e-3)
+    assert np.ptp(rec[:, 1]) > 0.1  # the trolley moved
+    np.testing.assert_allclose(rec[:, 1:3], ref[:, 1:3], atol=1e-5)
+    err = np.max(np.abs(rec[:, 3:] - ref[:, 3:]))
+    err_naive = np.max(np.abs(naive[:, 3:] - ref[:, 3:]))
+    assert err < 2e-6
+    assert err_naive > 10 * err
 
 
 # -- noise, quantisation, state ----------------------------------------------------------
