@@ -156,7 +156,8 @@ def _info() -> sw.BaseInfo:
     return sw.BaseInfo(
         models={"plant": "CranePlant", "traj": "CraneTrajectory", "ctrl": "CraneController",
                 "drive_y": "Drive", "drive_xr": "Drive"},
-        params={"plant": {"l_rope0": 2.0, "m_load": 2100.0, "trolley_coulomb": 800.0,
+        params={"plant": {"l_rope0": 2.0, "m_load": 2100.0, "friction_scale": 1.3,
+                          "trolley_coulomb": 800.0,
                           "trolley_viscous": 300.0, "trolley_v_stribeck": 0.05,
                           "bridge_right_stribeck": 400.0},
                 "traj": {"path": path, "l_rope_min": 0.5, "l_rope_max": 5.0},
@@ -184,10 +185,10 @@ def test_rope_length_sets_plant_and_shifts_the_path_within_the_rope_range() -> N
     assert z_short == pytest.approx([-0.5, -0.5, -2.0])  # -1.0 + 1.5 clipped at -0.5
 
 
-def test_friction_scale_scales_only_plant_friction_forces() -> None:
-    ov = sw.variant_parameters(_info(), {"friction_scale": 1.5})
-    assert ov == {"plant.trolley_coulomb": 1200.0, "plant.trolley_viscous": 450.0,
-                  "plant.bridge_right_stribeck": 600.0}
+def test_friction_scale_sets_the_plants_factor_not_the_controllers_model() -> None:
+    info = _info()
+    assert sw.base_value(info, "friction_scale") == 1.3
+    assert sw.variant_parameters(info, {"friction_scale": 0.8}) == {"plant.friction_scale": 0.8}
 
 
 def test_drive_lag_and_plain_parameters() -> None:

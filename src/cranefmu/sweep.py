@@ -9,8 +9,11 @@ A sweep file (TOML) names a base scenario config and the values to vary::
     combine = "separate"          # or "product" (see below)
     stop = 20.0                   # optional: shorter/longer stop time, s
 
-    [set]                         # optional: fixed values for every variant
-    "plant.noise_seed" = 3
+    [set]                         # optional: fixed for every variant, any config override
+    "plant.noise_seed" = 3        # (cranefmu.config.load_config): parameters, simulation
+    "fmus.drive_t.path" = "../fmus/Drive.fmu"   # keys, added FMUs, connections (paths are
+    connections = [{from = "controller.F_trolley", to = "drive_t.F_ref"},   # relative to
+                   {from = "drive_t.F", to = "plant.F_trolley"}]            # the base config)
 
     [grid]                        # every combination of these values
     "plant.m_load" = {linspace = [100.0, 5100.0, 5]}   # start, stop, count
@@ -39,10 +42,9 @@ of the derived variables, which keep related parameters of several FMUs consiste
   path starts where the load hangs; shifted ``z`` values are clipped into the trajectory's
   ``[-l_rope_max, -l_rope_min]``. Hoisting moves keep their height difference unless the
   clip removes part of it.
-* ``friction_scale`` (1): multiplies every friction force coefficient of every CranePlant
-  (parameters whose name contains ``friction``, ``coulomb``, ``viscous`` or ``stribeck``
-  and whose unit is a force unit ``N…``; Stribeck velocities are kept). The controller's
-  friction model is *not* changed: this is the plant/model mismatch a robustness sweep needs.
+* ``friction_scale`` (1): sets ``friction_scale`` (the factor on every friction force) of
+  every CranePlant. The controller's friction model is *not* changed: this is the
+  plant/model mismatch a robustness sweep needs.
 * ``drive_lag`` (s): sets ``T_drive`` of every Drive FMU.
 
 Variants: with ``combine = "separate"`` the grid points run with every Monte Carlo variable
@@ -90,9 +92,8 @@ DERIVED_VARIABLES: dict[str, str] = {
     "friction_scale": "1",
     "drive_lag": "s",
 }
-_FRICTION_WORDS = ("friction", "coulomb", "viscous", "stribeck")
-#: Keys of [set] (and of the command line) passed to the config as they are, not parameters.
-_CONFIG_KEYS = ("stop", "step", "fmu_dir")
+#: First parts of [set] keys that are config overrides other than "instance.parameter".
+_CONFIG_SECTIONS = ("description", "simulation", "fmus", "connections", "metrics", "fmu_dir")
 RESULTS_JSONL = "results.jsonl"
 RESULTS_CSV = "results.csv"
 #: Exit code of the command line for a bad sweep file (the config checker's code).
@@ -189,6 +190,14 @@ def _check_keys(table: Mapping[str, Any], prefix: str, allowed: Iterable[str]) -
     for k in table:
         if k not in allowed:
             raise _fail(f"{prefix}{k}", table[k], f"unknown key; allowed: {', '.join(allowed)}")
+
+
+def _is_config_key(key: str) -> bool:
+    """A [set] key that :func:`cranefmu.config.load_config` takes as it is (not a parameter):
+    a simulation key, ``fmu_dir`` or a dotted path into a config section."""
+    from .config import SIMULATION_KEYS
+
+    return key in SIMULATION_KEYS or key.split(".")[0] in _CONFIG_SECTIONS
 
 
 def _check_variable_name(key: str, name: str) -> None:
@@ -291,8 +300,9 @@ def load_sweep(path: Path | str) -> SweepSpec:
     if not isinstance(fixed, dict):
         raise _fail("set", fixed, "expected a table of 'instance.parameter' = value")
     for k, v in fixed.items():
-        if k not in _CONFIG_KEYS:
-            _check_variable_name(f"set.{k}", k)
+        if _is_config_key(k):
+            continue  # checked by load_config with the base scenario
+        _check_variable_name(f"set.{k}", k)
         if not isinstance(v, (int, float, str)) or isinstance(v, bool):
             raise _fail(f"set.{k}", v, "expected a number or a string")
     fixed = dict(fixed)
@@ -435,15 +445,14 @@ def inspect_base(spec: SweepSpec) -> BaseInfo:
     for section, names in (("set", list(spec.fixed)), ("grid", [n for n, _ in spec.grid]),
                            ("random", [r.name for r in spec.random])):
         for name in names:
-            if section == "set" and name in _CONFIG_KEYS:
+            if section == "set" and _is_config_key(name):
                 continue
             _check_target(info, f"{section}.{name}", name)
-    # Two variables setting the same FMU parameter would silently overwrite each other.
+    # Two variables setting the same FMU parameter would silently overwrite each other
+    # ([set] values are the base the variables vary from, so they may be overridden).
     owner: dict[str, str] = {}
-    probe = {**{k: v for k, v in spec.fixed.items() if k not in _CONFIG_KEYS},
-             **{n: base_value(info, n) for n in spec.variables}}
-    for name, value in probe.items():
-        for target in variant_parameters(info, {name: value}):
+    for name in spec.variables:
+        for target in variant_parameters(info, {name: base_value(info, name)}):
             if target in owner and owner[target] != name:
                 raise _fail(name, name, f"sets {target}, which '{owner[target]}' sets too")
             owner[target] = name
@@ -470,7 +479,7 @@ def base_value(info: BaseInfo, name: str) -> float:
     if name == "rope_length":
         return float(info.params[info.instances("CranePlant")[0]]["l_rope0"])
     if name == "friction_scale":
-        return 1.0
+        return float(info.params[info.instances("CranePlant")[0]]["friction_scale"])
     if name == "drive_lag":
         return float(info.params[info.instances("Drive")[0]]["T_drive"])
     inst, _, par = name.partition(".")
@@ -508,10 +517,7 @@ def variant_parameters(info: BaseInfo, values: Mapping[str, float]) -> dict[str,
                     -float(p.get("l_rope_max", math.inf)), -float(p.get("l_rope_min", 0.0)))
         elif name == "friction_scale":
             for inst in info.instances("CranePlant"):
-                for par, v in info.params[inst].items():
-                    if (any(w in par for w in _FRICTION_WORDS) and isinstance(v, float)
-                            and info.units[inst].get(par, "").startswith("N")):
-                        out[f"{inst}.{par}"] = v * value
+                out[f"{inst}.friction_scale"] = value
         elif name == "drive_lag":
             for inst in info.instances("Drive"):
                 out[f"{inst}.T_drive"] = value
