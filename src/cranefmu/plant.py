@@ -229,6 +229,13 @@ class CranePlantModel:
     Args:
         **params: Values for :data:`PLANT_PARAMS` (SI units); others keep their defaults.
 
+    Attributes:
+        x: True state (no noise), a list in this fixed order: ``[x_br, x_bl, y, φx, φy,
+            ẋ_br, ẋ_bl, ẏ, φ̇x, φ̇y, l, l̇]`` (m, rad, m/s, rad/s); read it, do not write it.
+        t: Time at the end of the last step [s].
+        m_l: Current load mass [kg] (changes at ``load_change_time``).
+        max_substep: Internal RK4 step bound in use [s].
+
     Raises:
         ParameterError: A value out of its range, or an inconsistent combination (initial
             trolley position beyond the end stops, rope length outside the hook limits,
