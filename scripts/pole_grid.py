@@ -9,7 +9,9 @@ ratio and the largest real part of the poles of the linearised error dynamics
 * the paper's fixed form ``a1 = a3 = c/l_max, a2 = m`` with the best (c, m, K, K_d) of a
   seeded log-uniform random search among the choices that keep the design conditions on the
   grid (ranked by min(damping/0.4, real part/-0.3)),
-* the schedule's gains frozen at the mid-range point.
+* the schedule's gains frozen at the mid-range point,
+* the schedule with a first-order drive lag, or with the true load mass / rope length off
+  the scheduled values (robustness; not a requirement).
 
 It also prints the range of the linear feedback gains of the schedule (force per cm of
 trolley error, per degree of sway).
@@ -95,6 +97,15 @@ def main() -> None:
         frozen = sched.gains(0.5 * sum(M_RANGE), 0.5 * sum(L_RANGE))
         rep = worst_pole(lambda a, b, g=frozen: g, m_k, m_vals, l_vals)
         print(f"fixed (schedule frozen at mid-range):\n                      {fmt(rep)}")
+        for label, kw in (("drive lag 10 ms", {"drive_lag": 0.01}),
+                          ("drive lag 50 ms", {"drive_lag": 0.05}),
+                          ("true load +20 %", {"plant_scale": (1.2, 1.0)}),
+                          ("true load -20 %", {"plant_scale": (0.8, 1.0)}),
+                          ("true load -50 %", {"plant_scale": (0.5, 1.0)}),
+                          ("true rope +5 %", {"plant_scale": (1.0, 1.05)}),
+                          ("true rope -5 %", {"plant_scale": (1.0, 0.95)})):
+            rep = worst_pole(sched.gains, m_k, m_vals, l_vals, **kw)  # type: ignore[arg-type]
+            print(f"scheduled, {label:16s}: {fmt(rep)}")
         ks = np.array([linear_gains(sched.model(float(a), float(b)), sched.gains(a, b))
                        for a in m_vals for b in l_vals])
         print(f"schedule feedback: position {ks[:, 0].min() / 100:.0f}..{ks[:, 0].max() / 100:.0f}"

@@ -255,3 +255,20 @@ def test_omega_floor_raises_slow_position_poles() -> None:
     assert np.abs(poles).max() == pytest.approx(2.5)
     m_vals, l_vals = np.linspace(*M_RANGE, 12), np.linspace(*L_RANGE, 12)
     assert worst_pole(sched.gains, sched.m_k, m_vals, l_vals).meets()
+
+
+def test_robust_to_drive_lag_and_load_mass_estimate(axis: tuple[str, GainSchedule]) -> None:
+    # The drive (10 ms lag) and the load-mass estimate (+-20 %) are not in the design model;
+    # the scheduled loop keeps the bound with them (figures: scripts/pole_grid.py).
+    _, sched = axis
+    m_vals, l_vals = np.linspace(*M_RANGE, 10), np.linspace(*L_RANGE, 10)
+    model, gains = sched.model(2100.0, 3.5), sched.gains(2100.0, 3.5)
+    assert linearised_axis_closed_loop(model, gains, drive_lag=0.01).shape == (5, 5)
+    np.testing.assert_array_equal(linearised_axis_closed_loop(model, gains, plant=model),
+                                  linearised_axis_closed_loop(model, gains))
+    assert worst_pole(sched.gains, sched.m_k, m_vals, l_vals, drive_lag=0.01).meets()
+    for scale in (0.8, 1.2):
+        assert worst_pole(sched.gains, sched.m_k, m_vals, l_vals,
+                          plant_scale=(scale, 1.0)).meets()
+    # A drive five times slower is no longer covered: the lag is a real effect here.
+    assert not worst_pole(sched.gains, sched.m_k, m_vals, l_vals, drive_lag=0.05).meets()

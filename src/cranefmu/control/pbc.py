@@ -253,23 +253,39 @@ def linear_gains(model: AxisModel, gains: PbcGains) -> np.ndarray:
     return np.array([d["k_q1"], d["k_q2"], d["k_dq1"], d["k_dq2"]])
 
 
-def linearised_axis_closed_loop(model: AxisModel, gains: PbcGains) -> np.ndarray:
-    """4x4 system matrix ``A`` of the tracking-error dynamics ``x~' = A x~``,
-    ``x~ = [q~1, q~2, q~1', q~2']`` [m, rad, m/s, rad/s].
+def linearised_axis_closed_loop(model: AxisModel, gains: PbcGains, *,
+                                plant: AxisModel | None = None,
+                                drive_lag: float = 0.0) -> np.ndarray:
+    """System matrix ``A`` of the tracking-error dynamics ``x~' = A x~``,
+    ``x~ = [q~1, q~2, q~1', q~2']`` [m, rad, m/s, rad/s] (4x4).
 
     Design model (13) about ``q2 = 0`` with ``F = u_id + u_ff + u_pbc``, where the inverse
     dynamics ``u_id`` drives the model along the trajectory and ``u_ff`` cancels ``u_pbc`` on it,
     so that only the linearised feedback acts on the error::
 
         M_lin q~'' + diag(0, m_l g l_s) q~ = -[1, 0]^T k . x~
+
+    Args:
+        model: Operating point the control law is evaluated with (scheduling variables).
+        gains: Design parameters.
+        plant: Operating point of the axis itself, if it differs from ``model`` (robustness
+            to a wrong load-mass estimate or rope length); default ``model``.
+        drive_lag: Time constant [s] of a first-order drive between the law and the axis,
+            ``T F' = u - F``. If > 0 the force error is a fifth state ``F~`` [N] (5x5 matrix).
     """
-    m = model.mass_matrix
-    minv = np.linalg.inv(m)
+    ax = model if plant is None else plant
+    minv = np.linalg.inv(ax.mass_matrix)
     k = linear_gains(model, gains)
-    stiff = np.array([[0.0, 0.0], [0.0, model.m_l * model.g * model.l_s]])
-    e1 = np.array([[1.0], [0.0]])
-    a = np.zeros((4, 4))
+    stiff = np.array([[0.0, 0.0], [0.0, ax.m_l * ax.g * ax.l_s]])
+    b = minv @ np.array([1.0, 0.0])
+    n = 5 if drive_lag > 0.0 else 4
+    a = np.zeros((n, n))
     a[0:2, 2:4] = np.eye(2)
-    a[2:4, 0:2] = -minv @ (stiff + e1 @ k[None, 0:2])
-    a[2:4, 2:4] = -minv @ (e1 @ k[None, 2:4])
+    a[2:4, 0:2] = -minv @ stiff
+    if drive_lag > 0.0:
+        a[2:4, 4] = b
+        a[4, 0:4] = -k / drive_lag
+        a[4, 4] = -1.0 / drive_lag
+    else:
+        a[2:4, 0:4] -= np.outer(b, k)
     return a

@@ -269,27 +269,39 @@ class PoleReport:
         return self.min_damping >= zeta_min and self.max_real <= real_max
 
 
-def closed_loop_poles(model: AxisModel, gains: PbcGains) -> np.ndarray:
-    """Eigenvalues [1/s] of :func:`.pbc.linearised_axis_closed_loop`."""
-    return np.linalg.eigvals(linearised_axis_closed_loop(model, gains))
+def closed_loop_poles(model: AxisModel, gains: PbcGains, *, plant: AxisModel | None = None,
+                      drive_lag: float = 0.0) -> np.ndarray:
+    """Eigenvalues [1/s] of :func:`.pbc.linearised_axis_closed_loop` (same arguments)."""
+    return np.linalg.eigvals(linearised_axis_closed_loop(model, gains, plant=plant,
+                                                         drive_lag=drive_lag))
 
 
 def worst_pole(gains_of: Callable[[float, float], PbcGains], m_k: float,
-               m_loads: Iterable[float], l_ropes: Iterable[float],
-               g: float = 9.81) -> PoleReport:
+               m_loads: Iterable[float], l_ropes: Iterable[float], g: float = 9.81, *,
+               plant_scale: tuple[float, float] = (1.0, 1.0),
+               drive_lag: float = 0.0) -> PoleReport:
     """Worst damping and slowest pole of the linearised loop over ``m_loads x l_ropes``.
 
     Args:
         gains_of: ``(m_l [kg], l_s [m]) -> PbcGains``: a schedule's ``gains`` or fixed gains.
-        m_k: Driven mass [kg]. m_loads: Load masses [kg]. l_ropes: Rope lengths [m].
+        m_k: Driven mass [kg]. m_loads: Load masses [kg]. l_ropes: Rope lengths [m] (the
+            scheduling variables the law is evaluated with).
         g: Gravitational acceleration [m/s^2].
+        plant_scale: (true load mass / scheduled one, true rope length / scheduled one), to
+            study a wrong load-mass estimate or rope measurement.
+        drive_lag: First-order drive time constant [s] between law and axis (0: none).
     """
     ls = [float(x) for x in l_ropes]
     zmin = (math.inf, 0j, (math.nan, math.nan))
     rmax = (-math.inf, 0j, (math.nan, math.nan))
     for m_l in m_loads:
         for l_s in ls:
-            poles = closed_loop_poles(AxisModel(m_k, float(m_l), l_s, g), gains_of(m_l, l_s))
+            model = AxisModel(m_k, float(m_l), l_s, g)
+            plant = None
+            if plant_scale != (1.0, 1.0):
+                plant = AxisModel(m_k, float(m_l) * plant_scale[0], l_s * plant_scale[1], g)
+            poles = closed_loop_poles(model, gains_of(m_l, l_s), plant=plant,
+                                      drive_lag=drive_lag)
             for s in poles:
                 mag = abs(s)
                 zeta = -s.real / mag if mag > 0.0 else -math.copysign(1.0, s.real)
