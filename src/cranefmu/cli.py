@@ -202,6 +202,11 @@ def make_parser() -> argparse.ArgumentParser:
         pass
     else:
         add_ssp_commands(sub)
+    from .bench import add_bench_commands
+    from .sweep import add_sweep_commands
+
+    add_sweep_commands(sub)  # cranefmu sweep SWEEP.toml ...
+    add_bench_commands(sub)  # cranefmu bench ...
     return parser
 
 
