@@ -395,6 +395,46 @@ def native_support() -> NativeSupport:
     return NativeSupport(compiler, path, soname, notes)
 
 
+def elf_symbols(path: Path, names: set[str]) -> dict[str, int]:
+    """Values (addresses) of the named symbols in an ELF64 little-endian file's symbol tables.
+
+    Reads ``.symtab`` and ``.dynsym``; names that are absent are left out.
+    """
+    data = Path(path).read_bytes()
+    if data[:4] != b"\x7fELF" or data[4] != 2 or data[5] != 1:
+        return {}
+    shoff = int.from_bytes(data[0x28:0x30], "little")
+    shentsize = int.from_bytes(data[0x3A:0x3C], "little")
+    shnum = int.from_bytes(data[0x3C:0x3E], "little")
+    sections = []
+    for k in range(shnum):
+        h = data[shoff + k * shentsize: shoff + (k + 1) * shentsize]
+        sections.append((int.from_bytes(h[4:8], "little"), int.from_bytes(h[24:32], "little"),
+                         int.from_bytes(h[32:40], "little"), int.from_bytes(h[40:44], "little"),
+                         int.from_bytes(h[56:64], "little")))
+    found: dict[str, int] = {}
+    for sh_type, off, size, link, entsize in sections:
+        if sh_type not in (2, 11) or entsize != 24:  # SHT_SYMTAB, SHT_DYNSYM
+            continue
+        str_off = sections[link][1]
+        for e in range(off, off + size, 24):
+            name_off = int.from_bytes(data[e:e + 4], "little")
+            end = data.index(b"\0", str_off + name_off)
+            name = data[str_off + name_off:end].decode(errors="replace")
+            value = int.from_bytes(data[e + 8:e + 16], "little")
+            if name in names and value:
+                found[name] = value
+    return found
+
+
+def pythonfmu_binary() -> Path:
+    """pythonfmu's Linux binary that the wrapper forwards to."""
+    import pythonfmu
+
+    return (Path(pythonfmu.__file__).parent / "resources" / "binaries" / "linux64"
+            / "libpythonfmu-export.so")
+
+
 def compile_wrapper(dest: Path, support: NativeSupport | None = None) -> Path:
     """Compile ``native/fmi2_wrapper.c`` into the shared library ``dest``.
 
@@ -404,10 +444,16 @@ def compile_wrapper(dest: Path, support: NativeSupport | None = None) -> Path:
     support = support or native_support()
     if not support.enabled:
         raise RuntimeError("no C compiler for the native wrapper: " + "; ".join(support.notes))
+    syms = elf_symbols(pythonfmu_binary(), {"fmi2Instantiate", "finalizePythonInterpreter"})
+    # See release_py_state in fmi2_wrapper.c: pythonfmu's exit-time double free.
+    delta = []
+    if len(syms) == 2:
+        offset = syms["finalizePythonInterpreter"] - syms["fmi2Instantiate"]
+        delta = [f"-DCRANEFMU_FINALIZE_DELTA={offset}"]
     cmd = [
         support.compiler or "cc", "-shared", "-fPIC", "-O2", "-fvisibility=hidden",
         f'-DCRANEFMU_LIBPYTHON="{support.libpython}"',
-        f'-DCRANEFMU_LIBPYTHON_SONAME="{support.soname}"',
+        f'-DCRANEFMU_LIBPYTHON_SONAME="{support.soname}"', *delta,
         "-o", str(dest), str(NATIVE_SOURCE), "-ldl", "-lpthread",
     ]
     res = subprocess.run(cmd, capture_output=True, text=True, check=False)

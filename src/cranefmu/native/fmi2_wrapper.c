@@ -19,7 +19,8 @@
  *     the return value and in the status passed to the logger. The instance can then be
  *     terminated, reset, restored from a saved FMU state or freed, as FMI allows after
  *     fmi2Error.
- * Compile-time definitions (set by cranefmu.build from sysconfig): CRANEFMU_LIBPYTHON (absolute
+ * Compile-time definitions (set by cranefmu.build): CRANEFMU_FINALIZE_DELTA (see
+ * release_py_state), and from sysconfig CRANEFMU_LIBPYTHON (absolute
  * path of the build machine's shared libpython), CRANEFMU_LIBPYTHON_SONAME (its soname, tried
  * second so that the same Python installed elsewhere on the library path also works).
  */
@@ -90,6 +91,41 @@ static pthread_once_t load_once = PTHREAD_ONCE_INIT;
 static void *inner_lib;
 static char load_error[8192];
 
+/* Starts the interpreter for the life of the process if nobody has. pythonfmu would start it
+ * in a worker thread itself, but it finalises it when its last instance is freed; numpy does
+ * not survive Py_Finalize (heap corruption at exit, no re-initialisation), so a C host that
+ * frees an FMU would crash. An interpreter that pythonfmu finds running is never finalised. */
+static void start_python(void) {
+    int (*is_initialized)(void) = (int (*)(void))dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+    void (*initialize)(int) = (void (*)(int))dlsym(RTLD_DEFAULT, "Py_InitializeEx");
+    void *(*save_thread)(void) = (void *(*)(void))dlsym(RTLD_DEFAULT, "PyEval_SaveThread");
+    if (is_initialized == NULL || initialize == NULL || save_thread == NULL) return;
+    if (is_initialized()) return;
+    /* OpenBLAS (numpy's BLAS) started from pythonfmu's threads corrupts the heap at process
+     * exit when it runs its own thread pool; the models' matrices are tiny, so one thread
+     * loses nothing. A value the user set is kept. */
+    setenv("OPENBLAS_NUM_THREADS", "1", 0);
+    initialize(0); /* 0: leave the host's signal handlers alone */
+    /* Release the GIL: pythonfmu takes it with PyGILState_Ensure in every call. */
+    (void)save_thread();
+}
+
+#ifdef CRANEFMU_FINALIZE_DELTA
+/* pythonfmu 0.7.0 keeps its interpreter state in a global std::shared_ptr whose destructor
+ * runs at exit (atexit); afterwards its ELF destructor resets that destroyed shared_ptr
+ * again, a double free that corrupts the heap of every host that used a numpy model (seen
+ * as "free(): corrupted unsorted chunks" in libgfortran at exit). Calling pythonfmu's own
+ * finalizePythonInterpreter() first empties the shared_ptr, so both later resets do nothing.
+ * The function is not exported; cranefmu.build reads its offset from fmi2Instantiate out of
+ * the binary's symbol table. */
+static void release_py_state(void) {
+    if (p_fmi2Instantiate == NULL) return;
+    void (*finalize)(void) =
+        (void (*)(void))((char *)p_fmi2Instantiate + (long long)(CRANEFMU_FINALIZE_DELTA));
+    finalize();
+}
+#endif
+
 static void load_inner(void) {
     if (dlsym(RTLD_DEFAULT, "Py_IsInitialized") == NULL) {
         void *py = NULL;
@@ -111,6 +147,7 @@ static void load_inner(void) {
             return;
         }
     }
+    start_python();
     Dl_info info;
     if (dladdr((void *)&load_inner, &info) == 0 || info.dli_fname == NULL) {
         snprintf(load_error, sizeof load_error, "cranefmu: cannot locate the wrapper library");
@@ -132,7 +169,12 @@ static void load_inner(void) {
     if (p_fmi2Instantiate == NULL) {
         snprintf(load_error, sizeof load_error, "cranefmu: %s exports no fmi2Instantiate", path);
         inner_lib = NULL;
+        return;
     }
+#ifdef CRANEFMU_FINALIZE_DELTA
+    /* Registered after the inner library's static initialisers, so it runs before them. */
+    atexit(release_py_state);
+#endif
 }
 
 /* --- instances ------------------------------------------------------------------------ */
