@@ -118,33 +118,64 @@ def test_sway_frequency_bridge_free_x() -> None:
     assert np.max(np.abs(rec[:, 2] - rec[:, 3])) < 1e-12
 
 
+def eq1_reference(m_k: float, m_l: float, ls: float, s0: list[float],
+                  segments: list[tuple[float, float, float]]):
+    """Paper eq. (1) integrated with solve_ivp for piecewise-constant F_k; dense solutions."""
+    def eq1(t, s, F):
+        q1, q2, v1, v2 = s
+        M = np.array([[m_l + m_k, m_l * ls * math.cos(q2)],
+                      [m_l * ls * math.cos(q2), m_l * ls ** 2]])
+        rhs = np.array([F + m_l * ls * v2 ** 2 * math.sin(q2), -m_l * G * ls * math.sin(q2)])
+        return [v1, v2, *np.linalg.solve(M, rhs)]
+
+    sols, s = [], s0
+    for t0, t1, F in segments:
+        ref = solve_ivp(eq1, (t0, t1), s, args=(F,), rtol=1e-10, atol=1e-12,
+                        dense_output=True)
+        sols.append(ref.sol)
+        s = ref.y[:, -1]
+    return sols
+
+
+SEGMENTS = [(0.0, 1.0, 4000.0), (1.0, 2.5, -6000.0), (2.5, 4.0, 2500.0), (4.0, 6.0, 0.0)]
+
+
 def test_pure_y_motion_matches_paper_eq1() -> None:
     """Eq. (1) with F_k piecewise constant (the plant holds inputs over a step)."""
     m_t, m_l, ls = 1200.0, 2100.0, 3.0
     plant = CranePlantModel(friction_scale=0.0, m_trolley=m_t, m_load=m_l, l_rope0=ls,
                             phi_y0=0.05, y_trolley0=-1.0)
-    segments = [(0.0, 1.0, 4000.0), (1.0, 2.5, -6000.0), (2.5, 4.0, 2500.0), (4.0, 6.0, 0.0)]
-
-    def eq1(t, s, F):
-        q1, q2, v1, v2 = s
-        M = np.array([[m_l + m_t, m_l * ls * math.cos(q2)],
-                      [m_l * ls * math.cos(q2), m_l * ls ** 2]])
-        rhs = np.array([F + m_l * ls * v2 ** 2 * math.sin(q2), -m_l * G * ls * math.sin(q2)])
-        return [v1, v2, *np.linalg.solve(M, rhs)]
-
-    s = [-1.0, 0.05, 0.0, 0.0]
-    for t0, t1, F in segments:
-        ref = solve_ivp(eq1, (t0, t1), s, args=(F,), rtol=1e-10, atol=1e-12,
-                        dense_output=True)
+    sols = eq1_reference(m_t, m_l, ls, [-1.0, 0.05, 0.0, 0.0], SEGMENTS)
+    for (_, t1, F), sol in zip(SEGMENTS, sols, strict=True):
         rec = run(plant, t1, F_trolley=F, record=("y_trolley", "phi_y", "v_trolley", "phi_x",
                                                   "x_bridge_right"))
-        expect = ref.sol(rec[:, 0])
+        expect = sol(rec[:, 0])
         assert np.max(np.abs(rec[:, 1] - expect[0])) < 1e-6
         assert np.max(np.abs(rec[:, 2] - expect[1])) < 1e-6
         assert np.max(np.abs(rec[:, 3] - expect[2])) < 1e-6
         assert np.all(rec[:, 4] == 0.0) and np.all(rec[:, 5] == plant.params["x_bridge0"])
-        s = ref.y[:, -1]
     assert abs(plant.outputs()["y_trolley"] + 1.0) > 0.3  # it really moved
+
+
+def test_pure_x_motion_matches_eq1_with_bridge_mass() -> None:
+    """x axis (paper section 6): eq. (1) with m_k -> m_bridge + m_trolley, F split evenly,
+    trolley at mid-span; phi_x plays the role of the paper's angle."""
+    m_t, m_b, m_l, ls = 1200.0, 5000.0, 3000.0, 2.5
+    plant = CranePlantModel(friction_scale=0.0, m_trolley=m_t, m_bridge=m_b, m_load=m_l,
+                            l_rope0=ls, phi_x0=-0.04, x_bridge0=12.0)
+    segs = [(t0, t1, 2.0 * F) for t0, t1, F in SEGMENTS]
+    sols = eq1_reference(m_b + m_t, m_l, ls, [12.0, -0.04, 0.0, 0.0], segs)
+    for (_, t1, F), sol in zip(segs, sols, strict=True):
+        rec = run(plant, t1, F_bridge_right=F / 2, F_bridge_left=F / 2,
+                  record=("x_trolley", "phi_x", "v_bridge_left", "phi_y", "y_trolley",
+                          "x_bridge_right", "x_bridge_left"))
+        expect = sol(rec[:, 0])
+        assert np.max(np.abs(rec[:, 1] - expect[0])) < 1e-6
+        assert np.max(np.abs(rec[:, 2] - expect[1])) < 1e-6
+        assert np.max(np.abs(rec[:, 3] - expect[2])) < 1e-6
+        assert np.max(np.abs(rec[:, 4:6])) < 1e-12  # no y motion, no skew
+        assert np.max(np.abs(rec[:, 6] - rec[:, 7])) < 1e-12
+    assert abs(plant.outputs()["x_trolley"] - 12.0) > 0.3
 
 
 def test_load_position_follows_angle_definitions() -> None:
