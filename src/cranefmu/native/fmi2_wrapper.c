@@ -101,10 +101,6 @@ static void start_python(void) {
     void *(*save_thread)(void) = (void *(*)(void))dlsym(RTLD_DEFAULT, "PyEval_SaveThread");
     if (is_initialized == NULL || initialize == NULL || save_thread == NULL) return;
     if (is_initialized()) return;
-    /* OpenBLAS (numpy's BLAS) started from pythonfmu's threads corrupts the heap at process
-     * exit when it runs its own thread pool; the models' matrices are tiny, so one thread
-     * loses nothing. A value the user set is kept. */
-    setenv("OPENBLAS_NUM_THREADS", "1", 0);
     initialize(0); /* 0: leave the host's signal handlers alone */
     /* Release the GIL: pythonfmu takes it with PyGILState_Ensure in every call. */
     (void)save_thread();
