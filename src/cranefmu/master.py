@@ -433,17 +433,54 @@ def stepping_order(instances: Iterable[str], connections: Iterable[Connection]) 
 # -- one FMU instance -------------------------------------------------------------------------
 
 
-class _Slave:
-    """An instantiated FMU with raw ctypes access for the stepping loop."""
+#: Instance name -> its log. fmpy's logger proxy (which formats the variadic message) keeps
+#: one Python logger per process, so one logger serves every instance and dispatches on the
+#: instance name (names are unique within a run; runs in parallel threads are not supported).
+_LOG_SINKS: dict[str, deque[str]] = {}
+_CALLBACKS: list[Any] = []
 
-    def __init__(self, spec: FmuSpec, md: Any, unzipdir: str) -> None:
+
+def _log_message(env: Any, instance: bytes | None, status: int, category: bytes | None,
+                 message: bytes | None) -> None:
+    label = FMI_STATUS[status] if 0 <= status < len(FMI_STATUS) else str(status)
+    text = message.decode("utf-8", "replace") if message else ""
+    name = instance.decode("utf-8", "replace") if instance else ""
+    sink = _LOG_SINKS.get(name)
+    if sink is not None:
+        sink.append(f"[{label}] {text}")
+
+
+def _callbacks() -> Any:
+    """The process-wide FMI callback struct (created once, kept alive for the process)."""
+    if not _CALLBACKS:
         from fmpy import calloc, free
         from fmpy.fmi2 import (
-            FMU2Slave,
             fmi2CallbackAllocateMemoryTYPE,
             fmi2CallbackFreeMemoryTYPE,
             fmi2CallbackFunctions,
             fmi2CallbackLoggerTYPE,
+        )
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(_log_message)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(ctypes.byref(cb))
+        except Exception:  # without the proxy messages still arrive, unformatted
+            pass
+        _CALLBACKS.append(cb)
+    return _CALLBACKS[0]
+
+
+class _Slave:
+    """An instantiated FMU with raw ctypes access for the stepping loop."""
+
+    def __init__(self, spec: FmuSpec, md: Any, unzipdir: str) -> None:
+        from fmpy.fmi2 import (
+            FMU2Slave,
         )
 
         self.name = spec.name
@@ -457,26 +494,8 @@ class _Slave:
         self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
                              modelIdentifier=md.coSimulation.modelIdentifier,
                              instanceName=spec.name)
-        log = self.log
-
-        def logger(env: Any, instance: bytes | None, status: int, category: bytes | None,
-                   message: bytes | None) -> None:
-            label = FMI_STATUS[status] if 0 <= status < len(FMI_STATUS) else str(status)
-            text = message.decode("utf-8", "replace") if message else ""
-            log.append(f"[{label}] {text}")
-
-        cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(logger)
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(ctypes.byref(cb))
-        except Exception:  # without the proxy messages still arrive, unformatted
-            pass
-        self._callbacks = cb
-        self._logger = logger
+        _LOG_SINKS[spec.name] = self.log
+        self._callbacks = _callbacks()
         dll = self.fmu.dll
         self._do_step = dll.fmi2DoStep
         self._get = {"Real": dll.fmi2GetReal, "Integer": dll.fmi2GetInteger,
@@ -547,6 +566,8 @@ class _Slave:
             except Exception:
                 pass
         self.instantiated = False
+        if _LOG_SINKS.get(self.name) is self.log:
+            del _LOG_SINKS[self.name]
         try:
             self.fmu.freeLibrary()
         except Exception:
