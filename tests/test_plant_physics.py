@@ -17,10 +17,12 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from cranefmu.errors import InputError, ParameterError, WorkspaceLimitError
+from cranefmu.friction import friction_force
 from cranefmu.plant import PLANT_OUTPUTS, PLANT_PARAMS, CranePlantModel
 
 REPO = Path(__file__).resolve().parents[1]
 G = 9.81
+_L_INDEX = 10  # rope length in CranePlantModel.x
 
 
 def run(plant: CranePlantModel, t_end: float, h: float = 1e-3, F_trolley=0.0,
@@ -96,6 +98,40 @@ def test_energy_conserved_3d_swing_60s() -> None:
     assert np.ptp(rec[:, 2]) > 1e-3 and np.ptp(rec[:, 4]) > 1e-3
     # Nothing else acts on x: the bridge's mean position oscillates but does not drift off.
     assert abs(0.5 * (rec[-1, 2] + rec[-1, 3]) - 15.0) < 0.2
+
+
+def test_power_balance_with_forces_friction_and_hoisting() -> None:
+    """dE/dt = Σ (F_i − F_f,i) v_i − T l̇: drive power minus friction minus rope work."""
+    plant = CranePlantModel(phi_x0=0.05, phi_y0=-0.03, l_rope0=3.0, y_trolley0=-0.5,
+                            x_bridge0=10.0, skew_max=1.0)
+    fr = {d: (plant.params[f"friction_{d}_coulomb"], plant.params[f"friction_{d}_viscous"],
+              plant.params[f"friction_{d}_stribeck"], plant.params[f"friction_{d}_v_stribeck"],
+              plant.params["friction_v_smooth"])
+          for d in ("trolley", "bridge_right", "bridge_left")}
+
+    def power(u: tuple[float, float, float, float]) -> float:
+        Ft, Fr, Fl, v_cmd = u
+        xr, xl, y, px, py, vr, vl, vy, wx, wy, ln, ld = plant.x
+        T = plant._deriv(plant.x, Fr, Fl, Ft, v_cmd, want_tension=True)[-1]
+        return ((Fr - friction_force(vr, *fr["bridge_right"])) * vr
+                + (Fl - friction_force(vl, *fr["bridge_left"])) * vl
+                + (Ft - friction_force(vy, *fr["trolley"])) * vy - T * ld)
+
+    E0 = plant.energy()
+    work = gross = 0.0
+    t, h = 0.0, 1e-3
+    for _ in range(4000):
+        u = (3000.0 * math.sin(1.1 * t), 2500.0 * math.cos(0.7 * t),
+             2600.0 * math.cos(0.7 * t), 0.3 * math.sin(0.9 * t))
+        p0 = power(u)
+        plant.step(t, h, *u)
+        p1 = power(u)
+        work += 0.5 * h * (p0 + p1)
+        gross += 0.5 * h * (abs(p0) + abs(p1))
+        t += h
+    dE = plant.energy() - E0
+    assert gross > 1e3 and abs(plant.x[_L_INDEX] - 3.0) > 0.1
+    assert dE == pytest.approx(work, abs=1e-5 * gross)
 
 
 @pytest.mark.parametrize("m_load,l_rope", [(2100.0, 2.0), (5100.0, 4.5), (100.0, 0.8)])
