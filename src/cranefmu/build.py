@@ -269,7 +269,7 @@ def patch_model_description(xml: bytes, cls: Any, tag: str, native: bool) -> byt
     specs = cls.variable_specs()
     root.set("generationTool", f"cranefmu {__version__} (bundle {tag}, PythonFMU "
                                f"{PYTHONFMU_VERSION}{', native wrapper' if native else ''})")
-    desc = root.get("description") or cls.__name__
+    desc = re.sub(r" \[cranefmu [^\]]*\]$", "", root.get("description") or cls.__name__)
     root.set("description", f"{desc} [cranefmu {__version__}, {tag}]")
 
     cs = root.find("CoSimulation")
@@ -548,5 +548,11 @@ def build_fmu(name: str, out_dir: Path | str, native: bool | None = None) -> Pat
 
 def build_all(out_dir: Path | str, names: list[str] | None = None,
               native: bool | None = None) -> list[Path]:
-    """Build every FMU (or those in ``names``) into ``out_dir``; return their paths."""
+    """Build every FMU (or those in ``names``) into ``out_dir``; return their paths.
+
+    What a missing compiler or libpython means for the FMUs is printed to stderr.
+    """
+    if native is not False:
+        for note in native_support().notes:
+            print(f"cranefmu build: note: {note}", file=sys.stderr)
     return [build_fmu(n, out_dir, native) for n in (names or available_fmus())]
