@@ -360,13 +360,18 @@ def parse_config(tree: Mapping[str, Any], file: Path | str, *,
                 clean[pname] = chk.boolean(pkey, value)
             else:
                 clean[pname] = chk.string(pkey, value)
+        # Our own FMUs first: their ParamSpec messages carry unit and meaning.
+        _check_own_parameters(chk, inst, md, clean)
+        for pname, value in clean.items():
+            v = variables[pname]
             if v.type in ("Real", "Integer"):
                 lo = float(v.min) if v.min is not None else -math.inf
                 hi = float(v.max) if v.max is not None else math.inf
-                if not lo <= float(clean[pname]) <= hi:
-                    raise chk.fail(pkey, f"{clean[pname]!r} is outside [{lo:g}, {hi:g}] "
-                                   "(modelDescription min/max)")
-        _check_own_parameters(chk, inst, md, clean)
+                if not lo <= float(value) <= hi:
+                    unit = f" {v.unit}" if v.unit else ""
+                    raise chk.fail(f"{key}.parameters.{pname}",
+                                   f"{value!r}{unit} is outside [{lo:g}, {hi:g}]{unit} "
+                                   "(min/max of the FMU's modelDescription.xml)")
         specs.append(FmuSpec(inst, path, clean))
         models[inst] = md.modelName
 

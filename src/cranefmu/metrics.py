@@ -12,7 +12,8 @@ whose variables were not recorded is left out. With ``e(t) = p_load(t) − p_ref
   change of ``p_ref``). Steady window: ``t >= t_motion_end + settle_time``.
 * ``steady_state_error = max |e|`` over the steady window (m).
 * ``residual_sway_deg``: largest angle of the rope from the vertical over the steady
-  window, ``acos(cos phi_x cos phi_y)``, in degrees (from the plant's measured angles).
+  window, ``acos(cos phi_x cos phi_y)`` (evaluated with atan2), in degrees (from the
+  plant's measured angles).
 * ``max_skew = max_t |x_bridge_left − x_bridge_right|`` (m; the controller's ``skew``
   output when the plant positions are absent).
 * ``peak_force.<inst>.<var>``: ``max_t |F|`` of every force output recorded (controller
@@ -114,7 +115,10 @@ def compute_metrics(results: Results, settings: Any = None) -> dict[str, Any]:
             out["steady_state_error"] = float(norm[steady].max())
     phi_x, phi_y = _col(results, "phi_x"), _col(results, "phi_y")
     if steady is not None and phi_x is not None and phi_y is not None:
-        ang = np.arccos(np.clip(np.cos(phi_x[steady]) * np.cos(phi_y[steady]), -1.0, 1.0))
+        px, py = phi_x[steady], phi_y[steady]
+        # atan2 of the rope's horizontal and vertical parts: acos loses digits near 0.
+        horiz = np.hypot(np.sin(px) * np.cos(py), np.sin(py))
+        ang = np.arctan2(horiz, np.cos(px) * np.cos(py))
         out["residual_sway_deg"] = float(np.degrees(ang.max()))
     xr, xl = _col(results, "x_bridge_right"), _col(results, "x_bridge_left")
     skew = xl - xr if xr is not None and xl is not None else _col(results, "skew")
