@@ -63,8 +63,13 @@ class CallTimes:
         return int(sum(v[1] for v in self.acc.values()))
 
 
+#: Clock of the call timing: CPU time of the calling thread, which runs the master and (in
+#: process, through pythonfmu) the FMUs' code, so other load on the machine does not count.
+CLOCK = time.thread_time
+
+
 def _timed(fn: Callable[..., Any], acc: list[float]) -> Callable[..., Any]:
-    pc = time.perf_counter
+    pc = CLOCK
 
     def call(*args: Any) -> Any:
         t0 = pc()
@@ -83,7 +88,7 @@ def wrapper_cost(n: int = 200_000) -> tuple[float, float]:
     def nop(*a: Any) -> int:
         return 0
     w = _timed(nop, acc)
-    pc = time.perf_counter
+    pc = CLOCK
     best = (math.inf, math.inf)
     for _ in range(3):
         t0 = pc()
@@ -120,11 +125,11 @@ def timed_master(times: CallTimes) -> Iterator[None]:
 
         def _setup(self, what: str, fn: Callable[..., Any], *args: Any) -> Any:
             acc = times.slot(self.name, "setup")
-            t0 = time.perf_counter()
+            t0 = CLOCK()
             try:
                 return fn(*args)
             finally:
-                acc[0] += time.perf_counter() - t0
+                acc[0] += CLOCK() - t0
                 acc[1] += 1
 
         def instantiate(self, start: float, stop: float) -> None:
@@ -152,19 +157,28 @@ def timed_master(times: CallTimes) -> Iterator[None]:
 # -- systems ---------------------------------------------------------------------------------
 
 
+#: Signals recorded in the benchmark runs (all tools record the same, few columns).
+BENCH_RECORD = ("x_load", "y_load", "z_load", "x_ref", "y_ref", "z_ref")
+
+
 def load_system(config: Path, step: float | None = None, stop: float | None = None) -> Any:
     """The master :class:`~cranefmu.master.System` of a scenario config, with optional step
-    (s) and stop time (s); recording is reduced to the first output to keep it out of the
-    figures."""
+    (s) and stop time (s), recording only :data:`BENCH_RECORD` (where present)."""
     from .config import load_config
+    from .master import read_model_description
 
     system = load_config(config).system
     changes: dict[str, Any] = {}
     if step is not None:
         changes["step"] = step
     if stop is not None:
-        changes["stop"] = system.start + round((stop - system.start) / (step or system.step)) * (
-            step or system.step)
+        h = step or system.step
+        changes["stop"] = system.start + round((stop - system.start) / h) * h
+    record = [f"{f.name}.{v.name}" for f in system.fmus
+              for v in read_model_description(f.path).modelVariables
+              if v.causality == "output" and v.name in BENCH_RECORD]
+    if record:
+        changes["record"] = record
     return replace(system, **changes)
 
 
@@ -255,30 +269,35 @@ def trivial_system(system: Any, out_dir: Path) -> Any:
 # -- measurements ----------------------------------------------------------------------------
 
 
-def run_plain(system: Any) -> float:
-    """Wall time (s) of one :func:`~cranefmu.master.simulate_system` run."""
+def run_plain(system: Any) -> tuple[float, float]:
+    """Wall time and CPU time (s) of one :func:`~cranefmu.master.simulate_system` run.
+
+    The CPU time (this process, all threads) is what the run costs on an idle core; the
+    machine's other load only inflates the wall time.
+    """
     from .master import simulate_system
 
-    t0 = time.perf_counter()
+    c0, t0 = time.process_time(), time.perf_counter()
     simulate_system(system)
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, time.process_time() - c0
 
 
 def run_timed(system: Any) -> dict[str, Any]:
-    """One run with every FMI call timed.
+    """One run with every FMI call timed (CPU time of this thread, :data:`CLOCK`).
 
     Returns:
         ``{"wall", "fmu", "overhead_share", "steps", "per_instance": {inst: {kind: s/step}}}``;
-        ``wall`` is corrected for the timing wrappers' own cost.
+        ``wall`` (the run's CPU time) and ``fmu`` are corrected for the timing wrappers' own
+        cost.
     """
     from .master import simulate_system
 
     times = CallTimes()
     cost, bias = wrapper_cost()
     with timed_master(times):
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         simulate_system(system)
-        wall = time.perf_counter() - t0
+        wall = CLOCK() - t0
     wall_corr = wall - cost * times.calls()
     fmu = times.total() - bias * times.calls()
     steps = int(round((system.stop - system.start) / system.step))
@@ -291,18 +310,18 @@ def run_timed(system: Any) -> dict[str, Any]:
             "per_instance": per, "wrapper_cost": cost, "calls": times.calls()}
 
 
-def run_libcosim(system: Any) -> float | None:
-    """Wall time (s) of the same system in libcosimpy, or None if that is not available."""
-    try:
-        from . import osp
-    except ImportError:
-        return None
-    runner = getattr(osp, "simulate_libcosim", None) or getattr(osp, "run_libcosim", None)
-    if runner is None:
-        return None
-    t0 = time.perf_counter()
-    runner(system)
-    return time.perf_counter() - t0
+def run_libcosim(system: Any) -> tuple[float, float]:
+    """Wall and CPU time (s) of the same system exported as SSP
+    (:func:`cranefmu.ssp.export_ssp`) and run by libcosim
+    (:func:`cranefmu.osp.simulate_ssp_libcosim`, Jacobi), loading included."""
+    from .osp import simulate_ssp_libcosim
+    from .ssp import export_ssp
+
+    with tempfile.TemporaryDirectory(prefix="cranefmu_bench_ssp_") as tmp:
+        ssp = export_ssp(system, Path(tmp) / "bench.ssp")
+        c0, t0 = time.process_time(), time.perf_counter()
+        simulate_ssp_libcosim(ssp, record=system.record, step=system.step, stop=system.stop)
+        return time.perf_counter() - t0, time.process_time() - c0
 
 
 def sweep_throughput(config: Path, stop: float, n_variants: int = 4) -> dict[int, float]:
@@ -351,7 +370,11 @@ def profile_run(system: Any, top: int = 20) -> str:
 def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bool = True,
           libcosim: bool = True, sweep: bool = True, profile: bool = False,
           out: Any = sys.stdout) -> dict[str, Any]:
-    """Run every measurement and print the figures; return them as a dict."""
+    """Run every measurement and print the figures; return them as a dict.
+
+    Times are CPU times unless called wall times: on a shared machine the wall time
+    includes waiting for a CPU, the CPU time is what the run costs on an idle core.
+    """
     fig: dict[str, Any] = {}
 
     def say(text: str = "") -> None:
@@ -360,52 +383,57 @@ def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bo
     h0 = steps[0]
     sys0 = load_system(config, step=h0, stop=stop)
     sim_t = sys0.stop - sys0.start
-    say(f"scenario {config}: {len(sys0.fmus)} FMUs, simulated {sim_t:g} s")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
+    say(f"scenario {config}: {len(sys0.fmus)} FMUs, simulated {sim_t:g} s; load average "
+        f"{load:.1f} on {os.cpu_count()} CPUs")
+    run_plain(replace(sys0, stop=sys0.start + 10 * sys0.step))  # warm-up: imports, caches
     timed = run_timed(sys0)
     fig["timed"] = timed
-    say(f"\nFMI call cost at h = {h0 * 1e3:g} ms (per communication step, via fmpy ctypes):")
-    say(f"  {'instance':<16}{'doStep µs':>11}{'get µs':>9}{'set µs':>9}{'setup ms':>10}")
+    say(f"\nFMI call cost at h = {h0 * 1e3:g} ms (CPU per communication step, via fmpy "
+        "ctypes as the master calls them):")
+    say(f"  {'instance':<20}{'doStep µs':>11}{'get µs':>9}{'set µs':>9}{'setup ms':>10}")
     for inst, k in timed["per_instance"].items():
-        say(f"  {inst:<16}{k.get('doStep', 0) * 1e6:>11.1f}{k.get('get', 0) * 1e6:>9.1f}"
+        say(f"  {inst:<20}{k.get('doStep', 0) * 1e6:>11.1f}{k.get('get', 0) * 1e6:>9.1f}"
             f"{k.get('set', 0) * 1e6:>9.1f}{k.get('setup', 0) * 1e3:>10.1f}")
-    say(f"  wall {timed['wall']:.3f} s, inside FMI calls {timed['fmu']:.3f} s -> master "
-        f"overhead {100 * timed['overhead_share']:.1f} % of wall time (target <= 15 %; "
-        f"timing-wrapper cost {timed['wrapper_cost'] * 1e9:.0f} ns x {timed['calls']} calls "
-        "removed)")
+    say(f"  run {timed['wall']:.3f} s CPU, inside FMI calls {timed['fmu']:.3f} s -> master "
+        f"overhead {100 * timed['overhead_share']:.1f} % (target <= 15 %; timing-wrapper "
+        f"cost {timed['wrapper_cost'] * 1e9:.0f} ns x {timed['calls']} calls removed)")
 
-    say("\nreal-time factor (simulated time / wall time, no timing wrappers):")
+    say("\nreal-time factor = simulated time / time (no timing wrappers):")
     fig["rtf"] = {}
-    walls: dict[float, float] = {}
+    cpu: dict[float, float] = {}
     for h in steps:
         sysh = load_system(config, step=h, stop=stop)
-        w = run_plain(sysh)
-        walls[h] = w
-        rtf = (sysh.stop - sysh.start) / w
-        fig["rtf"][h] = rtf
-        say(f"  h = {h * 1e3:g} ms: wall {w:.3f} s, RTF {rtf:.1f}"
+        w, c = run_plain(sysh)
+        cpu[h] = c
+        span = sysh.stop - sysh.start
+        fig["rtf"][h] = {"wall": span / w, "cpu": span / c}
+        say(f"  h = {h * 1e3:g} ms: RTF {span / c:.1f} on CPU time ({c:.3f} s), "
+            f"{span / w:.1f} on wall time ({w:.3f} s)"
             + ("  (target >= 20)" if math.isclose(h, 1e-3) else ""))
 
     if libcosim:
-        w = run_libcosim(sys0)
-        if w is None:
-            say("\nlibcosimpy: not measured (cranefmu.osp provides no runner in this checkout)")
-        else:
-            fig["libcosim_ratio"] = w / walls[h0]
-            say(f"\nlibcosimpy, same system at h = {h0 * 1e3:g} ms: wall {w:.3f} s; "
-                f"libcosim / ours = {w / walls[h0]:.2f} (target >= 1)")
+        w_lc, c_lc = run_libcosim(sys0)
+        c_jac = run_plain(replace(sys0, algorithm="jacobi"))[1]
+        fig["libcosim"] = {"cpu": c_lc, "wall": w_lc, "ratio_gs": c_lc / cpu[h0],
+                           "ratio_jacobi": c_lc / c_jac, "cpu_jacobi": c_jac}
+        say(f"\nlibcosimpy (SSP export of the same system, h = {h0 * 1e3:g} ms, Jacobi): "
+            f"{c_lc:.3f} s CPU ({w_lc:.3f} s wall); libcosim / ours = "
+            f"{c_lc / cpu[h0]:.2f} against our Gauss-Seidel, {c_lc / c_jac:.2f} against our "
+            f"Jacobi ({c_jac:.3f} s) (target >= 1)")
 
     if floor:
         with tempfile.TemporaryDirectory(prefix="cranefmu_bench_trivial_") as tmp:
             triv = trivial_system(sys0, Path(tmp))
-            w = run_plain(triv)
+            run_plain(replace(triv, stop=triv.start + 10 * triv.step))
+            w, c = run_plain(triv)
             tt = run_timed(triv)
-        fig["floor"] = {"wall": w, "rtf": sim_t / w, "timed": tt}
-        per_step = w / timed["steps"]
+        fig["floor"] = {"cpu": c, "wall": w, "rtf": sim_t / c, "timed": tt}
         say(f"\nfloor (trivial pythonfmu FMUs, same variables and loop, h = {h0 * 1e3:g} ms): "
-            f"wall {w:.3f} s, RTF {sim_t / w:.1f}, {per_step * 1e6:.1f} µs per communication "
-            f"step ({100 * w / walls[h0]:.0f} % of the real system's wall time)")
+            f"{c:.3f} s CPU, RTF {sim_t / c:.1f}, {c / timed['steps'] * 1e6:.1f} µs per "
+            f"communication step = {100 * c / cpu[h0]:.0f} % of the real system's CPU time")
         for inst, k in tt["per_instance"].items():
-            say(f"  {inst:<16} doStep {k.get('doStep', 0) * 1e6:.1f} µs, get "
+            say(f"  {inst:<20} doStep {k.get('doStep', 0) * 1e6:.1f} µs, get "
                 f"{k.get('get', 0) * 1e6:.1f} µs, set {k.get('set', 0) * 1e6:.1f} µs")
         say(f"  master overhead with trivial FMUs: {100 * tt['overhead_share']:.1f} %")
 
@@ -413,9 +441,10 @@ def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bo
         sweep_stop = min(stop or 4.0, 4.0)
         tp = sweep_throughput(config, sweep_stop)
         fig["sweep"] = tp
-        say(f"\nsweep throughput (4 variants, stop {sweep_stop:g} s): 1 worker "
+        say(f"\nsweep throughput (4 variants, stop {sweep_stop:g} s, wall time): 1 worker "
             f"{tp[1]:.3f} variants/s, 2 workers {tp[2]:.3f} variants/s, speed-up "
-            f"{tp[2] / tp[1]:.2f}x (target >= 1.7x, {os.cpu_count()} CPUs)")
+            f"{tp[2] / tp[1]:.2f}x (target >= 1.7x; {os.cpu_count()} CPUs, load average "
+            f"{os.getloadavg()[0]:.1f})")
 
     if profile:
         say("\ncProfile of one run (by own time):")
