@@ -119,9 +119,16 @@ class VarSpec:
         unit: SI unit symbol.
         description: One-line meaning.
         start: Value before the first computation (inputs) or a placeholder (outputs).
+        min: Lower end of the plausible range of an input (inclusive). A value outside
+            ``[min, max]`` is a broken signal, not an operating point: the FMU binding
+            refuses it with :class:`~cranefmu.errors.InputError` (and the builder writes
+            the finite bounds into modelDescription.xml).
+        max: Upper end of the plausible range (inclusive).
     """
 
     name: str
     unit: str
     description: str
     start: float = 0.0
+    min: float = -math.inf
+    max: float = math.inf

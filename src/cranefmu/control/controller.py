@@ -18,7 +18,8 @@ instant, the outputs are held until the next sample):
    friction feedforward and its share of the observed disturbance (centre and skew
    observers), so unequal drive friction is compensated per drive and does not show up as
    skew.
-7. Hoist: ``v_hoist_ref = l̇_d + T_h l̈_d + k_hoist (l_d − l_rope)`` (:mod:`.hoist`).
+7. Hoist: ``v_hoist_ref = l̇_d + T_h l̈_d + k_hoist e + k_hoist_i ∫e`` with
+   ``e = l_d − l_rope`` (:mod:`.hoist`).
 8. Force limits per drive; the observers see the limited forces (anti-windup) and clamp
    their estimates.
 
@@ -45,7 +46,7 @@ from .feedforward import (
     u_ff,
     yaw_torque_feedforward,
 )
-from .hoist import hoist_speed_command
+from .hoist import HoistController
 from .observer import DisturbanceObserver, LoadMassEstimator
 from .pbc import AxisModel, check_design_conditions, u_pbc
 from .scheduling import CONTROL_DESIGN_PARAMS, GainSchedule
@@ -78,12 +79,12 @@ _SCHEDULING_PARAMS: tuple[ParamSpec, ...] = (
 )
 
 _LOOP_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec("observer_pole_y", 25.0, "1/s",
+    ParamSpec("observer_pole_y", 100.0, "1/s",
               "pole of the trolley disturbance observer (error decays as exp(-L t))",
               0.0, 1e4, min_open=True),
-    ParamSpec("observer_pole_x", 25.0, "1/s",
+    ParamSpec("observer_pole_x", 100.0, "1/s",
               "pole of the bridge (centre) disturbance observer", 0.0, 1e4, min_open=True),
-    ParamSpec("observer_pole_skew", 25.0, "1/s",
+    ParamSpec("observer_pole_skew", 100.0, "1/s",
               "pole of the bridge skew disturbance observer", 0.0, 1e4, min_open=True),
     ParamSpec("observer_limit_y", 5000.0, "N", "clamp of the trolley disturbance estimate",
               0.0, 1e7),
@@ -97,6 +98,9 @@ _LOOP_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("sync_K_d", 6.0e5, "N*m*s/rad",
               "synchronisation PD: derivative gain K_d,GLR on the skew rate", 0.0, 1e9),
     ParamSpec("k_hoist", 8.0, "1/s", "hoist rope-length feedback gain", 0.0, 1e3),
+    ParamSpec("k_hoist_i", 16.0, "1/s2", "hoist rope-length integral gain", 0.0, 1e5),
+    ParamSpec("hoist_integral_limit", 0.05, "m/s",
+              "clamp of the hoist integral term (anti-windup)", 0.0, 10.0),
     ParamSpec("v_hoist_max", 0.5, "m/s", "limit of the hoist speed command", 0.0, 10.0,
               min_open=True),
     ParamSpec("F_trolley_max", 2.0e4, "N", "force limit of the trolley drive", 0.0, 1e7,
@@ -122,26 +126,37 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     _MODEL_PARAMS + _SCHEDULING_PARAMS + tuple(CONTROL_DESIGN_PARAMS) + _LOOP_PARAMS
 )
 
+# Plausible ranges (VarSpec.min/max): generous bounds no crane of the parameter ranges can
+# leave; a value beyond them is a broken sensor or a wrong connection, and commanding full
+# force on it would be worse than stopping (the FMU refuses it with an error).
+_POS, _SPEED, _RATE = 2.0e4, 50.0, 50.0
 _MEASUREMENTS: tuple[VarSpec, ...] = (
-    VarSpec("y_trolley", "m", "measured trolley position on the bridge"),
-    VarSpec("v_trolley", "m/s", "measured trolley velocity"),
-    VarSpec("x_bridge_right", "m", "measured position of the right bridge drive"),
-    VarSpec("x_bridge_left", "m", "measured position of the left bridge drive"),
-    VarSpec("v_bridge_right", "m/s", "measured velocity of the right bridge drive"),
-    VarSpec("v_bridge_left", "m/s", "measured velocity of the left bridge drive"),
-    VarSpec("l_rope", "m", "measured rope length", 2.0),
-    VarSpec("v_rope", "m/s", "measured rope speed"),
-    VarSpec("phi_x", "rad", "measured rope angle phi_x"),
-    VarSpec("phi_y", "rad", "measured rope angle phi_y"),
-    VarSpec("omega_x", "rad/s", "measured rate of phi_x"),
-    VarSpec("omega_y", "rad/s", "measured rate of phi_y"),
-    VarSpec("F_rope", "N", "measured rope force (load cell)", 2100.0 * 9.81),
+    VarSpec("y_trolley", "m", "measured trolley position on the bridge", 0.0, -100.0, 100.0),
+    VarSpec("v_trolley", "m/s", "measured trolley velocity", 0.0, -_SPEED, _SPEED),
+    VarSpec("x_bridge_right", "m", "measured position of the right bridge drive", 0.0,
+            -_POS, _POS),
+    VarSpec("x_bridge_left", "m", "measured position of the left bridge drive", 0.0,
+            -_POS, _POS),
+    VarSpec("v_bridge_right", "m/s", "measured velocity of the right bridge drive", 0.0,
+            -_SPEED, _SPEED),
+    VarSpec("v_bridge_left", "m/s", "measured velocity of the left bridge drive", 0.0,
+            -_SPEED, _SPEED),
+    VarSpec("l_rope", "m", "measured rope length", 2.0, 0.0, 200.0),
+    VarSpec("v_rope", "m/s", "measured rope speed", 0.0, -_SPEED, _SPEED),
+    VarSpec("phi_x", "rad", "measured rope angle phi_x", 0.0, -0.5 * math.pi, 0.5 * math.pi),
+    VarSpec("phi_y", "rad", "measured rope angle phi_y", 0.0, -0.5 * math.pi, 0.5 * math.pi),
+    VarSpec("omega_x", "rad/s", "measured rate of phi_x", 0.0, -_RATE, _RATE),
+    VarSpec("omega_y", "rad/s", "measured rate of phi_y", 0.0, -_RATE, _RATE),
+    VarSpec("F_rope", "N", "measured rope force (load cell)", 2100.0 * 9.81, -1.0e5, 1.0e7),
 )
 _DERIV_UNITS = ("m", "m/s", "m/s2", "m/s3", "m/s4")
+#: Plausible bound of the reference and its derivatives 0..4 (the workspace check of the
+#: desired state refuses positions long before; these catch broken signals).
+_REF_BOUNDS = (_POS, 100.0, 1.0e3, 1.0e4, 1.0e6)
 _REFERENCES: tuple[VarSpec, ...] = tuple(
     VarSpec(f"{a}_ref{'' if k == 0 else f'_d{k}'}", _DERIV_UNITS[k],
             f"desired load {a} position" + ("" if k == 0 else f", derivative {k}"),
-            -2.0 if (a == "z" and k == 0) else 0.0)
+            -2.0 if (a == "z" and k == 0) else 0.0, -_REF_BOUNDS[k], _REF_BOUNDS[k])
     for a in ("x", "y", "z") for k in range(5)
 )
 CONTROLLER_INPUTS: tuple[VarSpec, ...] = _MEASUREMENTS + _REFERENCES
@@ -228,6 +243,8 @@ class CraneController:
         self.obs_c = DisturbanceObserver(p["observer_pole_x"], p["observer_limit_x"])
         self.obs_d = DisturbanceObserver(p["observer_pole_skew"], p["observer_limit_skew"])
         self.mass = LoadMassEstimator(p["m_load_tau"], p["m_load_min"], p["m_load_max"], self.g)
+        self.hoist = HoistController(p["k_hoist"], p["k_hoist_i"], p["model_T_hoist"],
+                                     p["v_hoist_max"], p["hoist_integral_limit"])
         self._held: dict[str, float] = {}
         self._since = 0.0
         # What acted over the last step (for the observers): limited forces, their friction
@@ -257,7 +274,8 @@ class CraneController:
         self.obs_c.reset(p_c)
         self.obs_d.reset(p_d)
         self._since = 0.0
-        self._held = self._sample(0.0, inputs, ds)
+        self.hoist.v_int = 0.0
+        self._held = self._sample(0.0, 0.0, inputs, ds)
         return dict(self._held)
 
     def step(self, t: float, h: float, inputs: Mapping[str, float]) -> dict[str, float]:
@@ -275,13 +293,14 @@ class CraneController:
         ds = self._desired(tau, inputs)
         self.mass.update(dt, inputs["F_rope"], ds.a_load)
         self._update_observers(dt, inputs)
-        self._held = self._sample(tau, inputs, ds)
+        self._held = self._sample(tau, dt, inputs, ds)
         return dict(self._held)
 
     def get_state(self) -> dict[str, Any]:
         """JSON-able hidden state (observers, mass filter, held outputs, step bookkeeping)."""
         return {"obs_y": self.obs_y.get_state(), "obs_c": self.obs_c.get_state(),
                 "obs_d": self.obs_d.get_state(), "mass": self.mass.get_state(),
+                "hoist": self.hoist.get_state(),
                 "held": dict(self._held), "since": self._since, "last": dict(self._last)}
 
     def set_state(self, state: Mapping[str, Any]) -> None:
@@ -290,6 +309,7 @@ class CraneController:
         self.obs_c.set_state(state["obs_c"])
         self.obs_d.set_state(state["obs_d"])
         self.mass.set_state(state["mass"])
+        self.hoist.set_state(state["hoist"])
         self._held = {k: float(v) for k, v in state["held"].items()}
         self._since = float(state["since"])
         self._last = {k: float(v) for k, v in state["last"].items()}
@@ -346,7 +366,8 @@ class CraneController:
                     f"allowed [{lo:g}, {hi:g}] m")
         return ds
 
-    def _sample(self, t: float, m: Mapping[str, float], ds: DesiredState) -> dict[str, float]:
+    def _sample(self, t: float, dt: float, m: Mapping[str, float],
+                ds: DesiredState) -> dict[str, float]:
         p = self.p
         m_l = self.mass.m_hat
         l_s = min(p["l_rope_max"], max(p["l_rope_min"], m["l_rope"]))
@@ -388,8 +409,7 @@ class CraneController:
         F_l = _clamp(u_l + ffc_l + 0.5 * d_c + d_d, p["F_bridge_max"])
 
         # Hoist along the exact desired rope length.
-        v_h = hoist_speed_command(ds.l.d0, ds.l.d1, ds.l.d2, m["l_rope"], p["k_hoist"],
-                                  p["model_T_hoist"], p["v_hoist_max"])
+        v_h = self.hoist.command(dt, ds.l.d0, ds.l.d1, ds.l.d2, m["l_rope"])
 
         t_y, t_x, q_d = self._rope_terms(m)
         self._last = {"F_y": F_y, "F_r": F_r, "F_l": F_l, "ffc_y": uffc_y, "ffc_r": ffc_r,

@@ -12,7 +12,8 @@ plus, if the model's state is not ``model.get_state()``/``set_state()``, the
 
 Everything FMI-specific lives here: variable registration with units (the builder reads
 :meth:`CraneSlave.variable_specs` for modelDescription.xml), parameter checks at
-initialisation, NaN/inf input checks, call-sequence checks, logging errors instead of
+initialisation, NaN/inf input checks and the inputs' plausible ranges (``VarSpec.min``/
+``max``), call-sequence checks, logging errors instead of
 raising through the C layer, and FMU state including the model's hidden state.
 
 FMI status a user sees (Linux FMUs built with the native wrapper, see
@@ -119,6 +120,8 @@ class CraneSlave(Fmi2Slave):
                 nested=False,
             )
         self._input_names = tuple(v.name for v in self.INPUTS)
+        self._input_ranges = tuple((v.name, v.min, v.max, v.unit) for v in self.INPUTS
+                                   if math.isfinite(v.min) or math.isfinite(v.max))
         self._output_names = tuple(v.name for v in self.OUTPUTS)
         self._model_key: Any = None
         if pythonfmu.__version__ != PYTHONFMU_VERSION:
@@ -246,6 +249,12 @@ class CraneSlave(Fmi2Slave):
                 if not math.isfinite(value):
                     raise InputError(f"input '{name}' = {value!r} at t = {current_time:.6g} s "
                                      "is not a finite number")
+            for name, lo, hi, unit in self._input_ranges:
+                value = inputs[name]
+                if not lo <= value <= hi:
+                    raise InputError(f"input '{name}' = {value!r} {unit} at t = "
+                                     f"{current_time:.6g} s is outside its plausible range "
+                                     f"[{lo:g}, {hi:g}] {unit} (a broken signal?)")
             self._publish(self._step(current_time, step_size, inputs))
         except CraneError as exc:
             self._failed_at = current_time
