@@ -19,6 +19,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from cranefmu.control.controller import CraneController
+from cranefmu.drive import DriveModel
 from cranefmu.plant import CranePlantModel
 from cranefmu.trajectory import Trajectory
 
@@ -70,8 +71,13 @@ COMMANDS = ("F_trolley", "F_bridge_right", "F_bridge_left", "v_hoist_ref")
 
 def run(scenario: str = "reference", h: float = 1e-3, controller: Mapping[str, float] | None = None,
         plant: Mapping[str, float] | None = None, mismatch: bool = True,
-        record: bool = False) -> dict[str, Any]:
-    """Run one scenario in-process; return metrics (and the time series if ``record``)."""
+        record: bool = False, drive: Mapping[str, float] | None = None,
+        delay: bool = False) -> dict[str, Any]:
+    """Run one scenario in-process; return metrics (and the time series if ``record``).
+
+    ``drive``: parameters of a DriveModel placed between each controller force output and
+    the plant (None: no drive). ``delay``: one extra step of delay (what Jacobi does).
+    """
     sc = SCENARIOS[scenario]
     traj = Trajectory.from_path(json.dumps(sc["path"]))
     pp = dict(sc["plant"])
@@ -80,6 +86,7 @@ def run(scenario: str = "reference", h: float = 1e-3, controller: Mapping[str, f
     pp.update(plant or {})
     pl = CranePlantModel(**pp)
     ctrl = CraneController(**(controller or {}))
+    drives = ({k: DriveModel(**drive) for k in COMMANDS[:3]} if drive is not None else {})
 
     def inputs_at(t: float) -> dict[str, float]:
         out = pl.outputs()
@@ -88,6 +95,7 @@ def run(scenario: str = "reference", h: float = 1e-3, controller: Mapping[str, f
         return d
 
     cmd = ctrl.initial_outputs(inputs_at(0.0))
+    applied = cmd
     n = int(round(sc["stop"] / h))
     err_max = sway_res = skew_max = 0.0
     err_ss = 0.0
@@ -98,8 +106,11 @@ def run(scenario: str = "reference", h: float = 1e-3, controller: Mapping[str, f
     t_wall = time.perf_counter()
     for i in range(n):
         t = i * h
-        pl.step(t, h, *(cmd[k] for k in COMMANDS))
+        act = applied if delay else cmd
+        u = [drives[k].step(t, h, act[k]) if k in drives else act[k] for k in COMMANDS]
+        pl.step(t, h, *u)
         inp = inputs_at(t + h)
+        applied = cmd
         cmd = ctrl.step(t, h, inp)
         out = pl.outputs()
         ex = out["x_load"] - inp["x_ref"]
@@ -145,9 +156,13 @@ def main() -> None:
     ap.add_argument("--set", nargs="*", default=[], help="controller parameter name=value")
     ap.add_argument("--plant", nargs="*", default=[], help="plant parameter name=value")
     ap.add_argument("--no-mismatch", action="store_true")
+    ap.add_argument("--drive", nargs="*", default=None,
+                    help="insert a DriveModel per force (name=value parameters, e.g. T_drive=0.01)")
+    ap.add_argument("--delay", action="store_true", help="one step of delay (Jacobi)")
     ap.add_argument("--plot", default="")
     a = ap.parse_args()
-    res = run(a.scenario, a.h, _kv(a.set), _kv(a.plant), not a.no_mismatch, bool(a.plot))
+    res = run(a.scenario, a.h, _kv(a.set), _kv(a.plant), not a.no_mismatch, bool(a.plot),
+              None if a.drive is None else _kv(a.drive), a.delay)
     series = res.pop("series", None)
     print(json.dumps(res, indent=1))
     if a.plot and series:
