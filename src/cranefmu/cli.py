@@ -72,18 +72,22 @@ def summary_table(metrics: dict[str, Any], limits: dict[str, float] | None = Non
     from .metrics import check_limits
 
     checks = {n: (lim, ok) for n, _v, lim, ok in check_limits(metrics, limits or {})}
-    lines = [f"{'metric':<22}{'value':>12}  unit  limit"]
+    rows: list[tuple[str, float, str, str]] = []
     for key, label, scale, unit in _SUMMARY:
-        if key not in metrics:
+        if key not in metrics or metrics[key] is None:
             continue
         extra = ""
         if key in checks:
             lim, ok = checks[key]
             extra = f"{'>=' if key == 'real_time_factor' else '<='} {_fmt(lim * scale)}  " \
                     f"{'ok' if ok else 'FAILED'}"
-        lines.append(f"{label:<22}{metrics[key] * scale:>12.4g}  {unit:<4}  {extra}".rstrip())
+        rows.append((label, metrics[key] * scale, unit, extra))
     for key in sorted(k for k in metrics if k.startswith("peak_force.")):
-        lines.append(f"{'peak |' + key[11:] + '|':<22}{metrics[key] * 1e-3:>12.4g}  kN")
+        rows.append((f"peak |{key[len('peak_force.'):]}|", metrics[key] * 1e-3, "kN", ""))
+    w = max([len("metric"), *(len(r[0]) for r in rows)]) + 2
+    lines = [f"{'metric':<{w}}{'value':>12}  unit  limit"]
+    for label, value, unit, extra in rows:
+        lines.append(f"{label:<{w}}{value:>12.4g}  {unit:<4}  {extra}".rstrip())
     return "\n".join(lines)
 
 

@@ -974,9 +974,6 @@ def simulate_system(system: System, *, out_dir: Path | None = None,
                                 s.check("fmi2DoStep", st)
                         for g in all_get:
                             g()
-                    if intr.flag:
-                        raise _CallFailed(None, "interrupted", None,
-                                          "interrupted (Ctrl-C)")
                     kk = k + 1
                     if kk % dec == 0 or kk == n_steps:
                         if filled == _CHUNK:
@@ -988,6 +985,10 @@ def simulate_system(system: System, *, out_dir: Path | None = None,
                         filled += 1
                     if pbar is not None and kk % tick == 0:
                         pbar.update(tick)
+                    if intr.flag:  # after recording: the step it stopped after is kept
+                        state["t"] = t0 + kk * h
+                        raise _CallFailed(None, "interrupted", None,
+                                          "interrupted (Ctrl-C)")
             except _CallFailed as exc:
                 failure = _failure(exc, state, results_so_far)
             except KeyboardInterrupt:
