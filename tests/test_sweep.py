@@ -256,6 +256,9 @@ samples = 2
 dist = "uniform"
 low = 0.01
 high = 0.1
+[plots]
+heatmap = ["d1.F_max", "d2.dF_max"]
+metric = "peak_force.d2.F"
 """
 
 
@@ -290,6 +293,9 @@ def check_small_sweep(outcome: sw.SweepOutcome) -> None:
         vid: r["status"] for vid, r in recs.items()}
     r0 = next(r for r in rows if r["variant"] == "r0000")
     assert 0.01 <= float(r0["d2.T_drive"]) <= 0.1
+    assert sorted(p.name for p in outcome.plots) == ["heatmap_peak_force.d2.F.png",
+                                                     "histogram_peak_force.d2.F.png"]
+    assert all(p.stat().st_size > 1000 for p in outcome.plots)
 
 
 def test_small_sweep_with_two_workers_failure_and_resume(tmp_path: Path,
@@ -340,8 +346,7 @@ def test_names_unknown_to_the_base_scenario_exit_2(tmp_path: Path, capsys,
                       (SMALL_SWEEP.replace('"d1.F_max"', '"d1.F_maxx"'), "grid.d1.F_maxx"),
                       # drive_lag sets d2.T_drive as well: two variables, one parameter.
                       (SMALL_SWEEP.replace('[random."d2.T_drive"]', "[random.drive_lag]")
-                       .replace('"d1.F_max" = [500.0, 2000.0]', '"d2.T_drive" = [0.1, 0.2]'),
-                       "sets d2.T_drive")):
+                       .replace('"d1.F_max"', '"d2.T_drive"'), "sets d2.T_drive")):
         spec.path.write_text(text)
         assert sw.main([str(spec.path), "--out", str(tmp_path / "o")]) == 2
         assert key in capsys.readouterr().err

@@ -758,7 +758,8 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, workers: int | None = Non
         bar.close()
     records = {v.id: done[v.id] for v in variants if v.id in done}
     csv_path = write_table(records.values(), spec.variables, out_dir / RESULTS_CSV)
-    plots = write_plots(spec, list(records.values()), out_dir)
+    plots = write_plots(spec, list(records.values()), out_dir,
+                        variable_units(info, spec.variables))
     return SweepOutcome(out_dir, records, ran, skipped, csv_path, plots)
 
 
@@ -814,10 +815,17 @@ def _metric_values(records: Iterable[Mapping[str, Any]], metric: str,
                      and metric in r.get("metrics", {})])
 
 
-def write_plots(spec: SweepSpec, records: Sequence[Mapping[str, Any]],
-                out_dir: Path) -> list[Path]:
+def write_plots(spec: SweepSpec, records: Sequence[Mapping[str, Any]], out_dir: Path,
+                units: Mapping[str, str] | None = None) -> list[Path]:
     """Heat map of the metric over the two heat-map grid variables (worst case over all other
-    variables; failed variants shown blank) and a histogram over the Monte Carlo samples."""
+    variables; failed variants marked) and a histogram over the Monte Carlo samples.
+
+    Args:
+        spec: The sweep.
+        records: Result records (:func:`run_variant`).
+        out_dir: Folder of the PNG files.
+        units: Variable -> unit for the axis labels.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -843,8 +851,8 @@ def write_plots(spec: SweepSpec, records: Sequence[Mapping[str, Any]],
         im = ax.imshow(z, origin="lower", aspect="auto", cmap="viridis")
         ax.set_xticks(range(len(va)), [f"{v:g}" for v in va])
         ax.set_yticks(range(len(vb)), [f"{v:g}" for v in vb])
-        ax.set_xlabel(_label(a))
-        ax.set_ylabel(_label(b))
+        ax.set_xlabel(_label(a, units))
+        ax.set_ylabel(_label(b, units))
         for i in range(len(vb)):
             for j in range(len(va)):
                 ax.text(j, i, "failed" if np.isnan(z[i, j]) else f"{z[i, j]:.3g}",
@@ -874,9 +882,18 @@ def write_plots(spec: SweepSpec, records: Sequence[Mapping[str, Any]],
     return out
 
 
-def _label(name: str) -> str:
-    unit = DERIVED_VARIABLES.get(name)
+def _label(name: str, units: Mapping[str, str] | None = None) -> str:
+    unit = DERIVED_VARIABLES.get(name) or (units or {}).get(name)
     return f"{name} [{unit}]" if unit else name
+
+
+def variable_units(info: BaseInfo, names: Iterable[str]) -> dict[str, str]:
+    """Unit of every variable (derived ones: :data:`DERIVED_VARIABLES`)."""
+    out = {}
+    for n in names:
+        inst, _, par = n.partition(".")
+        out[n] = DERIVED_VARIABLES.get(n) or info.units.get(inst, {}).get(par, "")
+    return out
 
 
 def summary(spec: SweepSpec, outcome: SweepOutcome) -> str:
