@@ -94,6 +94,25 @@ def test_two_builds_in_one_process_each_run_their_own_code(fmu_paths, tmp_path: 
         new.free()
 
 
+def test_fmus_sharing_a_bundle_survive_deleted_extractions(fmu_paths) -> None:
+    """fmpy's simulate_fmu deletes each FMU's extraction afterwards; a later, different FMU
+    with the same bundle must still import its own modules (fresh process: nothing cached)."""
+    names = sorted(fmu_paths)
+    assert len(names) >= 2
+    code = (
+        "import sys\n"
+        "from fmpy import simulate_fmu\n"
+        "for path in sys.argv[1:] * 2:\n"
+        "    r = simulate_fmu(path, stop_time=0.02, step_size=0.01)\n"
+        "    print(len(r))\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code, *(str(fmu_paths[n]) for n in names)],
+                         capture_output=True, text=True, timeout=120, check=False)
+    assert res.returncode == 0, res.stderr[-3000:]
+    rows = res.stdout.split()
+    assert len(rows) == 2 * len(names) and all(int(r) > 1 for r in rows)
+
+
 def test_fmu_contains_only_what_it_needs(fmu_paths) -> None:
     tag = package_tag()
     expected_py = {f"resources/{tag}/{p.relative_to(PACKAGE_DIR).as_posix()}"

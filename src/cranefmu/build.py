@@ -465,18 +465,45 @@ def compile_wrapper(dest: Path, support: NativeSupport | None = None) -> Path:
 
 # -- building -----------------------------------------------------------------------------
 
-def _entry_script(name: str, tag: str) -> str:
-    return (
-        f'"""FMU entry module: {name} from {tag}."""\n'
-        "import ctypes as _ctypes\n"
-        "\n"
-        "# pythonfmu 0.7.0's binary executes this file once per fmi2Instantiate with this\n"
-        "# module's dict as globals and then releases one reference to that dict that it\n"
-        "# never owned; without this compensating reference a second instance in the\n"
-        "# same process (or a later garbage collection) crashes the host.\n"
-        "_ctypes.pythonapi.Py_IncRef(_ctypes.py_object(globals()))\n"
-        f"from {tag}.fmus.{FMU_MODULES[name]} import {name}  # noqa: F401,E402\n"
-    )
+def _entry_script(name: str, tag: str, script: str) -> str:
+    return f'''"""FMU entry module: {name} from {tag}."""
+import ctypes as _ctypes
+
+# pythonfmu 0.7.0's binary executes this file once per fmi2Instantiate with this
+# module's dict as globals and then releases one reference to that dict that it
+# never owned; without this compensating reference a second instance in the
+# same process (or a later garbage collection) crashes the host.
+_ctypes.pythonapi.Py_IncRef(_ctypes.py_object(globals()))
+
+
+def _use_own_copy(tag, entry):
+    """Put this FMU's copy first on the path of every imported package of the bundle.
+
+    All FMUs built from the same sources share the package; the first one loaded provides
+    it, and a host may delete that FMU's extracted folder when done with it (fmpy's
+    simulate_fmu does). pythonfmu has just put this FMU's resources folder on sys.path.
+    """
+    import os
+    import sys
+
+    for base in sys.path:
+        root = os.path.join(base, tag)
+        if os.path.isfile(os.path.join(base, entry)) and os.path.isdir(root):
+            break
+    else:
+        return
+    for mod_name, mod in list(sys.modules.items()):
+        path = getattr(mod, "__path__", None)
+        if (mod_name == tag or mod_name.startswith(tag + ".")) and isinstance(path, list):
+            sub = os.path.join(root, *mod_name.split(".")[1:])
+            if sub in path:
+                path.remove(sub)
+            path.insert(0, sub)
+
+
+_use_own_copy("{tag}", "{script}")
+from {tag}.fmus.{FMU_MODULES[name]} import {name}  # noqa: F401,E402
+'''
 
 
 def _check_pythonfmu() -> None:
@@ -520,7 +547,7 @@ def build_fmu(name: str, out_dir: Path | str, native: bool | None = None) -> Pat
             dst.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, dst)
         script = tmpd / f"{name}_{tag.split('_')[-1]}.py"
-        script.write_text(_entry_script(name, tag))
+        script.write_text(_entry_script(name, tag, script.name))
         saved_path = list(sys.path)
         try:
             raw = FmuBuilder.build_FMU(script, dest=tmpd / "raw" / f"{name}.fmu",
