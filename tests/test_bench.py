@@ -1,0 +1,54 @@
+"""The benchmark's machinery (cranefmu.bench), checked for what it counts, never for speed:
+FMI call timing through the master and the trivial stand-in FMUs of the floor measurement."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from cranefmu import bench
+from cranefmu.master import FmuSpec, System, read_model_description, simulate_system
+
+
+def _chain(drive: Path, stop: float = 0.1) -> System:
+    return System([FmuSpec("d1", drive, {"F_ref": 1000.0, "T_drive": 0.05}),
+                   FmuSpec("d2", drive)],
+                  connections=[("d1.F", "d2.F_ref")], auto_connect=False, step=0.01,
+                  stop=stop)
+
+
+def test_timed_master_counts_every_fmi_call_and_leaves_the_master_unchanged(
+        fmu_paths: dict[str, Path]) -> None:
+    from cranefmu import master
+
+    system = _chain(fmu_paths["Drive"])
+    original = master._Slave
+    times = bench.CallTimes()
+    with bench.timed_master(times):
+        res = simulate_system(system)
+    assert master._Slave is original
+    steps = 10
+    acc = {k: v for k, v in times.acc.items()}
+    assert acc[("d1", "doStep")][1] == steps and acc[("d2", "doStep")][1] == steps
+    # d2 gets its input set once per step, plus the initial exchange (3 passes + exit).
+    assert acc[("d2", "set")][1] == steps + 3 + 1
+    assert ("d1", "set") not in acc or acc[("d1", "set")][1] == 0
+    assert times.total() > 0.0
+    # The timing wrappers do not change the results.
+    assert res["d2.F"] == pytest.approx(simulate_system(system)["d2.F"], abs=0.0)
+
+
+def test_trivial_fmus_declare_the_same_variables_and_do_nothing(
+        tmp_path: Path, fmu_paths: dict[str, Path]) -> None:
+    system = _chain(fmu_paths["Drive"])
+    triv = bench.trivial_system(system, tmp_path)
+    orig = read_model_description(system.fmus[0].path)
+    new = read_model_description(triv.fmus[0].path)
+    assert new.modelName == "TrivialDrive"
+
+    def sig(md) -> set[tuple[str, str]]:
+        return {(v.name, v.causality) for v in md.modelVariables}
+    assert sig(new) == sig(orig)
+    res = simulate_system(triv)
+    assert (res["d1.F"] == 0.0).all() and (res["d2.F"] == 0.0).all()  # no dynamics at all
