@@ -161,13 +161,15 @@ def timed_master(times: CallTimes) -> Iterator[None]:
 BENCH_RECORD = ("x_load", "y_load", "z_load", "x_ref", "y_ref", "z_ref")
 
 
-def load_system(config: Path, step: float | None = None, stop: float | None = None) -> Any:
+def load_system(config: Path, step: float | None = None, stop: float | None = None,
+                fmu_dir: Path | None = None) -> Any:
     """The master :class:`~cranefmu.master.System` of a scenario config, with optional step
-    (s) and stop time (s), recording only :data:`BENCH_RECORD` (where present)."""
+    (s), stop time (s) and FMU folder (``fmu_dir`` of :func:`cranefmu.config.load_config`),
+    recording only :data:`BENCH_RECORD` (where present)."""
     from .config import load_config
     from .master import read_model_description
 
-    system = load_config(config).system
+    system = load_config(config, fmu_dir=fmu_dir).system
     changes: dict[str, Any] = {}
     if step is not None:
         changes["step"] = step
@@ -324,8 +326,9 @@ def run_libcosim(system: Any) -> tuple[float, float]:
         return time.perf_counter() - t0, time.process_time() - c0
 
 
-def sweep_throughput(config: Path, stop: float, n_variants: int = 4) -> dict[int, float]:
-    """Variants per second of a small sweep (rope lengths) with 1 and 2 local workers."""
+def sweep_throughput(config: Path, stop: float, n_variants: int = 4,
+                     fmu_dir: Path | None = None) -> dict[int, float]:
+    """Variants per second of a small sweep (load masses) with 1 and 2 local workers."""
     from .sweep import load_sweep, run_sweep
 
     out: dict[int, float] = {}
@@ -336,6 +339,8 @@ def sweep_throughput(config: Path, stop: float, n_variants: int = 4) -> dict[int
             f'[sweep]\nbase = "{Path(config).resolve().as_posix()}"\nstop = {stop!r}\n'
             f"[grid]\n\"plant.m_load\" = {{linspace = [1000.0, 4000.0, {n_variants}]}}\n")
         spec = load_sweep(sweep)
+        if fmu_dir is not None:
+            spec = replace(spec, fixed={**spec.fixed, "fmu_dir": str(Path(fmu_dir).resolve())})
         for workers in (1, 2):
             t0 = time.perf_counter()
             outcome = run_sweep(spec, tmpd / f"w{workers}", workers=workers, progress=False)
@@ -369,7 +374,7 @@ def profile_run(system: Any, top: int = 20) -> str:
 
 def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bool = True,
           libcosim: bool = True, sweep: bool = True, profile: bool = False,
-          out: Any = sys.stdout) -> dict[str, Any]:
+          fmu_dir: Path | None = None, out: Any = sys.stdout) -> dict[str, Any]:
     """Run every measurement and print the figures; return them as a dict.
 
     Times are CPU times unless called wall times: on a shared machine the wall time
@@ -381,7 +386,7 @@ def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bo
         print(text, file=out, flush=True)
 
     h0 = steps[0]
-    sys0 = load_system(config, step=h0, stop=stop)
+    sys0 = load_system(config, step=h0, stop=stop, fmu_dir=fmu_dir)
     sim_t = sys0.stop - sys0.start
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
     say(f"scenario {config}: {len(sys0.fmus)} FMUs, simulated {sim_t:g} s; load average "
@@ -403,7 +408,7 @@ def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bo
     fig["rtf"] = {}
     cpu: dict[float, float] = {}
     for h in steps:
-        sysh = load_system(config, step=h, stop=stop)
+        sysh = load_system(config, step=h, stop=stop, fmu_dir=fmu_dir)
         w, c = run_plain(sysh)
         cpu[h] = c
         span = sysh.stop - sysh.start
@@ -439,7 +444,7 @@ def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bo
 
     if sweep:
         sweep_stop = min(stop or 4.0, 4.0)
-        tp = sweep_throughput(config, sweep_stop)
+        tp = sweep_throughput(config, sweep_stop, fmu_dir=fmu_dir)
         fig["sweep"] = tp
         say(f"\nsweep throughput (4 variants, stop {sweep_stop:g} s, wall time): 1 worker "
             f"{tp[1]:.3f} variants/s, 2 workers {tp[2]:.3f} variants/s, speed-up "
@@ -456,7 +461,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     try:
         steps = [float(s) for s in args.steps.split(",")]
         bench(Path(args.config), steps, args.stop, floor=not args.no_floor,
-              libcosim=not args.no_libcosim, sweep=not args.no_sweep, profile=args.profile)
+              libcosim=not args.no_libcosim, sweep=not args.no_sweep, profile=args.profile,
+              fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None)
     except (CraneError, ValueError) as exc:
         print(f"cranefmu bench: error: {exc}", file=sys.stderr)
         return 2
@@ -473,6 +479,8 @@ def add_bench_commands(subparsers: Any) -> None:
                    help="communication steps in s, comma-separated (default: 0.001,0.005)")
     p.add_argument("--stop", type=float, default=None,
                    help="shorter stop time in s for a quick run (default: the config's)")
+    p.add_argument("--fmu-dir", default=None,
+                   help="take the FMUs the config expects in fmus/ from this folder")
     p.add_argument("--no-floor", action="store_true", help="skip the trivial-FMU floor")
     p.add_argument("--no-libcosim", action="store_true", help="skip libcosimpy")
     p.add_argument("--no-sweep", action="store_true", help="skip the sweep throughput")
