@@ -235,3 +235,28 @@ def test_cli_build_into_a_folder(tmp_path: Path) -> None:
 def test_every_fmu_module_in_the_checkout_is_built(fmu_paths) -> None:
     assert set(fmu_paths) == set(available_fmus()) and "Drive" in fmu_paths
     assert all(p.exists() for p in fmu_paths.values())
+
+
+def test_fmu_warns_when_another_pythonfmu_serves_it(monkeypatch) -> None:
+    """All pythonfmu FMUs in a process share one pythonfmu package (the first imported)."""
+    import pythonfmu
+    from pythonfmu.enums import Fmi2Status
+
+    from cranefmu.fmus.drive_fmu import Drive
+
+    assert not [m for m in Drive(instance_name="ok").log_queue if m.status == Fmi2Status.warning]
+    monkeypatch.setattr(pythonfmu, "__version__", "0.6.9")
+    warned = [m.msg for m in Drive(instance_name="w").log_queue
+              if m.status == Fmi2Status.warning]
+    assert warned and "0.6.9" in warned[0] and "0.7.0" in warned[0]
+
+
+def test_non_json_hidden_state_is_refused_with_a_clear_message() -> None:
+    from cranefmu.errors import CraneError
+    from cranefmu.fmus.drive_fmu import Drive
+
+    d = Drive(instance_name="x")
+    d.exit_initialization_mode()
+    d.model.get_state = lambda: {"F": object()}
+    with pytest.raises(CraneError, match="not JSON-able"):
+        d._get_fmu_state()

@@ -279,7 +279,14 @@ class CraneSlave(Fmi2Slave):
         }
         # A deep copy now, so the saved state never aliases the running model, and a
         # non-JSON-able hidden state fails at saving rather than at serialising.
-        return json.loads(json.dumps(state, allow_nan=True))
+        try:
+            return json.loads(json.dumps(state, allow_nan=True))
+        except (TypeError, ValueError) as exc:
+            raise CraneError(
+                f"{self.instance_name}: the FMU state of {type(self).__name__} is not "
+                f"JSON-able ({exc}); get_state() must return plain numbers, strings, lists "
+                "and dicts"
+            ) from None
 
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
         for name, value in state["vars"].items():
