@@ -193,3 +193,109 @@ def test_osp_default_experiment_annotation(chain_ssp: Path) -> None:
     fixed = exp.find("ssd:Annotations/ssc:Annotation[@type='com.opensimulationplatform']"
                      "/osp:Algorithm/osp:FixedStepAlgorithm", NS)
     assert fixed is not None and float(fixed.get("baseStepSize", "nan")) == H
+
+
+def test_export_is_deterministic(drive: Path, tmp_path: Path) -> None:
+    a = export_ssp(chain(drive), tmp_path / "a.ssp").read_bytes()
+    b = export_ssp(chain(drive), tmp_path / "b.ssp").read_bytes()
+    assert a == b
+
+
+def test_fmpy_starts_connected_inputs_at_zero(drive: Path, tmp_path: Path) -> None:
+    """No initial exchange in fmpy's SSP runner (docs/using-the-fmus.md, point 3).
+
+    d1 starts at F0 = 500 N and is commanded 500 N, so its output stays 500 N. The master
+    (and libcosim, tests/test_osp.py) passes that initial output to d2 before the first
+    step; fmpy passes 0.
+    """
+    from fmpy.ssp.simulation import simulate_ssp
+
+    system = chain(drive)
+    system.fmus[0].parameters.update({"F0": 500.0, "F_ref": 500.0})
+    ssp = export_ssp(system, tmp_path / "f0.ssp")
+    a2 = math.exp(-H / T["d2"])
+    master = simulate_system(system)
+    assert master["d2.F"][1] == pytest.approx((1 - a2) * 500.0, rel=1e-12)
+    res = simulate_ssp(str(ssp), stop_time=3 * H, step_size=H,
+                       parameter_set=fmpy_parameter_set(ssp))
+    np.testing.assert_allclose(res["d1.F"], 500.0, rtol=1e-12)
+    assert res["d2.F"][0] == 0.0  # row 0 = after the first step: its input was 0
+    assert res["d2.F"][1] == pytest.approx((1 - a2) * 500.0, rel=1e-12)
+
+
+def test_fmpy_cannot_set_string_parameters(fmu_paths: dict[str, Path], tmp_path: Path
+                                           ) -> None:
+    """Point 2: fmpy's simulate_ssp raises for a String value (the trajectory's path)."""
+    from fmpy.ssp.simulation import simulate_ssp
+    from fmpy.ssp.ssd import Parameter, ParameterSet
+
+    if "CraneTrajectory" not in fmu_paths:
+        pytest.skip("CraneTrajectory.fmu not in this checkout yet")
+    path = '[{"t": 0, "x": 1.0, "y": 0.0, "z": -2.0}, {"t": 5, "x": 2.0, "y": 0.0, "z": -2.0}]'
+    system = System(fmus=[FmuSpec("trajectory", fmu_paths["CraneTrajectory"],
+                                  {"path": path})], stop=0.01)
+    ssp = export_ssp(system, tmp_path / "t.ssp")
+    assert read_ssp(ssp).components[0].parameters == {"path": path}
+    with pytest.raises(SspError, match="trajectory.path"):
+        fmpy_parameter_set(ssp)
+    pset = ParameterSet(name="p", parameters=[Parameter(name="trajectory.path", type="String",
+                                                        value=path)])
+    with pytest.raises(Exception, match="Unsupported type: String"):
+        simulate_ssp(str(ssp), stop_time=0.01, step_size=H, parameter_set=pset)
+
+
+def test_fmpy_wires_an_unconnected_input_connector_to_the_previous_source(
+        chain_ssp: Path, tmp_path: Path) -> None:
+    """Point 5, the reason export_ssp leaves unconnected input connectors out."""
+    from xml.etree import ElementTree as ET
+
+    from fmpy.ssp.simulation import simulate_ssp
+
+    with zipfile.ZipFile(chain_ssp) as zf:
+        members = {n: zf.read(n) for n in zf.namelist()}
+    root = ET.fromstring(members["SystemStructure.ssd"])
+    conns = root.find("ssd:System/ssd:Connections", NS)
+    assert conns is not None
+    for c in list(conns):
+        if c.get("endElement") == "d3":
+            conns.remove(c)  # d3.F_ref stays declared as an input connector, unconnected
+    members["SystemStructure.ssd"] = ET.tostring(root, encoding="utf-8", xml_declaration=True)
+    edited = tmp_path / "edited.ssp"
+    with zipfile.ZipFile(edited, "w") as zf:
+        for n, data in members.items():
+            zf.writestr(n, data)
+    res = simulate_ssp(str(edited), stop_time=20 * H, step_size=H,
+                       parameter_set=fmpy_parameter_set(edited))
+    # d3 should see nothing (F_ref = 0) but follows d1's output, like d2 does.
+    np.testing.assert_allclose(res["d3.F_ref"], res["d2.F_ref"])
+    assert res["d3.F"][-1] > 100.0
+
+
+def test_cli_export_then_run_the_archive(fmu_dir: Path, fmu_paths: dict[str, Path],
+                                         tmp_path: Path) -> None:
+    from cranefmu.cli import main
+    from cranefmu.config import load_config
+    from cranefmu.results import Results
+
+    if not {"CranePlant", "CraneController", "CraneTrajectory"} <= set(fmu_paths):
+        pytest.skip("crane FMUs not in this checkout yet")
+    config = Path(__file__).resolve().parents[1] / "sim_configs" / "reference_xyz.toml"
+    ssp = tmp_path / "ref.ssp"
+    assert main(["export-ssp", str(config), str(ssp), "--fmu-dir", str(fmu_dir),
+                 "--stop", "0.2"]) == 0
+    assert main(["run", str(ssp), "--out", str(tmp_path / "run"), "--no-plots"]) == 0
+    from_ssp = Results.load(tmp_path / "run" / "results.npz")
+    direct = simulate_system(load_config(config, {"stop": 0.2}, fmu_dir=fmu_dir).system)
+    assert from_ssp.columns == direct.columns
+    np.testing.assert_array_equal(from_ssp.data, direct.data)
+
+
+def test_cli_export_of_a_bad_config_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture
+                                            ) -> None:
+    from cranefmu.cli import main
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[simulation]\nstep = -1.0\n[fmus.a]\npath = 'x.fmu'\n")
+    assert main(["export-ssp", str(bad), str(tmp_path / "x.ssp")]) == 2
+    assert "simulation.step" in capsys.readouterr().err
+    assert not (tmp_path / "x.ssp").exists()
