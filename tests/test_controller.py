@@ -231,3 +231,71 @@ def test_fmu_refuses_design_parameters_with_the_message_in_its_log(
     report = json.loads(proc.stdout.strip().splitlines()[-1])
     assert report["raised"] is not None
     assert any("gamma > 0" in m for m in report["messages"]), report["messages"]
+
+
+# -- hoist ------------------------------------------------------------------------------
+
+def test_hoist_integral_removes_speed_droop_and_does_not_wind_up() -> None:
+    """First-order hoist drive with a constant speed droop (its friction against its speed
+    loop): P control alone leaves e = droop / k, the integral removes it; a saturated
+    command does not wind the integral up."""
+    from cranefmu.control.hoist import HoistController
+
+    def run(k_i: float, v_max: float, l_target: float, T: float) -> tuple[float, float]:
+        hc = HoistController(k_hoist=8.0, k_hoist_i=k_i, T_hoist=0.05, v_max=v_max,
+                             i_max=0.05)
+        l, ld, h, droop = 2.0, 0.0, 1e-3, 0.004
+        for _ in range(int(T / h)):
+            v = hc.command(h, l_target, 0.0, 0.0, l)
+            ld += h * (v - droop - ld) / 0.05
+            l += h * ld
+        return l_target - l, hc.v_int
+
+    e_p, _ = run(0.0, 0.5, 2.0, 5.0)
+    assert e_p == pytest.approx(0.004 / 8.0, rel=0.02)  # droop / k_hoist, rope too short
+    e_pi, v_int = run(16.0, 0.5, 2.0, 5.0)
+    assert abs(e_pi) < 1e-5 and v_int == pytest.approx(0.004, rel=0.01)
+    # 3 m away with a 0.1 m/s limit: saturated for ~30 s, the integral stays near zero.
+    _, v_int_sat = run(16.0, 0.1, 5.0, 10.0)
+    assert abs(v_int_sat) < 1e-3
+
+
+# -- bridge synchronisation -------------------------------------------------------------
+
+def test_skew_stays_small_with_unequal_drive_friction_and_eccentric_trolley() -> None:
+    """In-process closed loop (plant model, no FMI): x travel with the trolley near the
+    left drive, left drive friction 2.5x the right one (the controller models them
+    equal): the true skew stays far below 5 mm and the skew observer finds the friction
+    difference (positive: left needs more force)."""
+    from cranefmu.plant import CranePlantModel
+
+    path = [{"t": 0, "x": 4.0, "y": 3.5, "z": -2.0}, {"t": 0.5, "x": 4.0, "y": 3.5, "z": -2.0},
+            {"t": 9.5, "x": 8.0, "y": 3.5, "z": -2.0}]
+    traj = Trajectory.from_path(path)
+    plant = CranePlantModel(x_bridge0=4.0, y_trolley0=3.5, l_rope0=2.0, m_load=3000.0,
+                            friction_bridge_left_coulomb=1500.0,
+                            friction_bridge_left_viscous=1250.0)
+    ctrl = CraneController()
+    names = [v.name for v in CONTROLLER_INPUTS[:13]]
+
+    def inputs(t: float) -> dict[str, float]:
+        o = plant.outputs()
+        d = {k: o[k] for k in names}
+        d.update(traj.evaluate(t))
+        return d
+
+    cmd = ctrl.initial_outputs(inputs(0.0))
+    h, skew_max, dist = 1e-3, 0.0, []
+    for i in range(int(10.5 / h)):
+        t = i * h
+        plant.step(t, h, cmd["F_trolley"], cmd["F_bridge_right"], cmd["F_bridge_left"],
+                   cmd["v_hoist_ref"])
+        cmd = ctrl.step(t, h, inputs(t + h))
+        skew_max = max(skew_max, abs(plant.x[1] - plant.x[0]))
+        if 3.0 < t < 7.0:
+            dist.append(cmd["F_dist_hat_skew"])
+    assert skew_max < 1e-3
+    # Half the friction difference at ~0.7-1 m/s: (900 + 750 v)/2 N, above 700 N.
+    assert np.mean(dist) > 700.0
+    out = plant.outputs()
+    assert math.dist((out["x_load"], out["y_load"]), (8.0, 3.5)) < 1e-3
