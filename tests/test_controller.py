@@ -299,3 +299,17 @@ def test_skew_stays_small_with_unequal_drive_friction_and_eccentric_trolley() ->
     assert np.mean(dist) > 700.0
     out = plant.outputs()
     assert math.dist((out["x_load"], out["y_load"]), (8.0, 3.5)) < 1e-3
+
+
+@pytest.mark.parametrize(("key", "value"), [("phi_y", 1.7), ("l_rope", -0.1),
+                                            ("F_rope", float("nan"))])
+def test_implausible_measurement_refused(key: str, value: float) -> None:
+    from cranefmu.errors import InputError
+
+    c = CraneController()
+    inp = _on_trajectory(0.0)
+    c.initial_outputs(inp)
+    inp[key] = value
+    with pytest.raises(InputError) as exc:
+        c.step(1.0, 1e-3, inp)
+    assert f"'{key}'" in str(exc.value) and "t = 1.001 s" in str(exc.value)

@@ -346,7 +346,18 @@ class CraneController:
         self.obs_c.update(dt, p_c, u_c)
         self.obs_d.update(dt, p_d, u_d)
 
+    def _check_measurements(self, t: float, m: Mapping[str, float]) -> None:
+        """Refuse measurements the design model cannot describe (InputError with the time)."""
+        for name, lo, hi, unit in (("l_rope", 0.0, 1e3, "m"), ("F_rope", -1e7, 1e7, "N"),
+                                   ("phi_x", -0.5 * math.pi, 0.5 * math.pi, "rad"),
+                                   ("phi_y", -0.5 * math.pi, 0.5 * math.pi, "rad")):
+            v = m[name]
+            if not lo < v < hi:  # also refuses NaN
+                raise InputError(f"input '{name}' = {v!r} {unit} at t = {t:.6g} s is outside "
+                                 f"({lo:g}, {hi:g}) {unit}")
+
     def _desired(self, t: float, m: Mapping[str, float]) -> DesiredState:
+        self._check_measurements(t, m)
         try:
             ds = state_transformation(m, self.g)
         except ValueError as exc:

@@ -24,7 +24,7 @@ delivers them. The linearised, constant-rope form is the paper's eq. (24) (with 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 from . import jets
@@ -189,26 +189,10 @@ def yaw_torque_feedforward(m_k: float, m_l: float, y_k: float, x_k_dd: float,
     return y_k * (m_k * x_k_dd + m_l * x_l_dd)
 
 
-def friction_feedforward(friction: Callable[[float], float], v_desired: float) -> float:
-    """Friction feedforward u_FFC: the controller's friction model at the desired velocity (N).
-
-    Args:
-        friction: the controller's model of the drive friction, velocity (m/s) → force (N)
-            acting against the motion (positive for positive velocity).
-        v_desired: desired drive velocity, m/s.
-    """
-    return friction(v_desired)
-
-
-def pendulum_check(ds: DesiredState) -> float:
-    """Largest desired rope angle |φ| in rad (the PBC design assumes |φ| < π/2)."""
-    return max(abs(ds.phi_x.d0), abs(ds.phi_y.d0))
-
-
 __all__ = [
     "AxisTrajectory", "DesiredState", "state_transformation", "state_transformation_linear",
     "inverse_dynamics_y", "inverse_dynamics_x", "inverse_dynamics_linear",
-    "yaw_torque_feedforward", "friction_feedforward", "pendulum_check", "u_ff",
+    "yaw_torque_feedforward", "u_ff",
 ]
 
 
