@@ -25,6 +25,7 @@ from cranefmu.ssp import (
     export_ssp,
     fmpy_parameter_set,
     load_ssp,
+    load_ssp_scenario,
     read_ssp,
 )
 
@@ -284,6 +285,15 @@ def test_cli_export_then_run_the_archive(fmu_dir: Path, fmu_paths: dict[str, Pat
     assert main(["export-ssp", str(config), str(ssp), "--fmu-dir", str(fmu_dir),
                  "--stop", "0.2"]) == 0
     assert main(["run", str(ssp), "--out", str(tmp_path / "run"), "--no-plots"]) == 0
+    from fmpy.ssp.ssd import read_ssd
+
+    read_ssd(str(ssp), validate=True)  # the crane archive is valid SSP 1.0 as well
+    scenario = load_config(config, fmu_dir=fmu_dir)
+    again = load_ssp_scenario(ssp, extract_to=tmp_path / "x")
+    assert again.metrics.limits == scenario.metrics.limits
+    assert again.metrics.settle_time == scenario.metrics.settle_time
+    assert {f.name: f.parameters for f in again.system.fmus} == \
+        {f.name: f.parameters for f in scenario.system.fmus}
     from_ssp = Results.load(tmp_path / "run" / "results.npz")
     direct = simulate_system(load_config(config, {"stop": 0.2}, fmu_dir=fmu_dir).system)
     assert from_ssp.columns == direct.columns

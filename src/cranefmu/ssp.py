@@ -187,14 +187,16 @@ def _parameter_set(name: str, spec: Any, variables: dict[str, Any]) -> bytes:
     return ET.tostring(root, encoding="utf-8", xml_declaration=True)
 
 
-def build_ssd(system: Any, *, name: str = "crane", sources: dict[str, str] | None = None
-              ) -> tuple[bytes, dict[str, bytes]]:
+def build_ssd(system: Any, *, name: str = "crane", sources: dict[str, str] | None = None,
+              metrics: Any = None) -> tuple[bytes, dict[str, bytes]]:
     """The SystemStructure.ssd and the .ssv parameter sets of ``system``.
 
     Args:
         system: A :class:`cranefmu.master.System` (checked with ``check_system``).
         name: Name of the SSD and of its system.
         sources: Instance -> archive path of its FMU (default: ``resources/<stem>.fmu``).
+        metrics: A :class:`cranefmu.config.MetricSettings` (settle time in s, limits) to
+            keep in the cranefmu annotation, or None.
 
     Returns:
         ``(ssd_xml, {archive_path: ssv_xml})``.
@@ -266,18 +268,26 @@ def build_ssd(system: Any, *, name: str = "crane", sources: dict[str, str] | Non
         settings["record"] = " ".join(system.record)
     if system.step_timeout is not None:
         settings["step_timeout"] = _real_text(system.step_timeout)
-    ET.SubElement(master, _q("cf", "Master"), settings)
+    master_el = ET.SubElement(master, _q("cf", "Master"), settings)
+    if metrics is not None:
+        # Inside cf:Master: an ssc:Annotation holds a single element.
+        mel = ET.SubElement(master_el, _q("cf", "Metrics"),
+                            settle_time=_real_text(metrics.settle_time))
+        for lname, value in sorted(metrics.limits.items()):
+            ET.SubElement(mel, _q("cf", "Limit"), name=lname, value=_real_text(value))
     ET.indent(root)
     return ET.tostring(root, encoding="utf-8", xml_declaration=True), ssv_files
 
 
-def export_ssp(system: Any, out: Path | str, *, name: str = "crane") -> Path:
+def export_ssp(system: Any, out: Path | str, *, name: str = "crane", metrics: Any = None
+               ) -> Path:
     """Write ``system`` as an SSP 1.0 archive.
 
     Args:
         system: A :class:`cranefmu.master.System`.
         out: Path of the ``.ssp`` file to write (its folder is created).
         name: Name of the SSD and its system.
+        metrics: Metric settings to keep in the archive (see :func:`build_ssd`).
 
     Returns:
         ``out`` as a Path.
@@ -288,7 +298,7 @@ def export_ssp(system: Any, out: Path | str, *, name: str = "crane") -> Path:
     """
     out = Path(out)
     sources = _fmu_sources(system)
-    ssd, ssv_files = build_ssd(system, name=name, sources=sources)
+    ssd, ssv_files = build_ssd(system, name=name, sources=sources, metrics=metrics)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".part")
     with zipfile.ZipFile(tmp, "w") as zf:
@@ -344,6 +354,8 @@ class SspDescription:
         stop: DefaultExperiment stopTime in s, or None.
         step: Communication step in s from the OSP or cranefmu annotation, or None.
         master: Settings of the ``org.cranefmu.master`` annotation (strings), if any.
+        settle_time: Metric settle time in s from that annotation, or None.
+        limits: Metric acceptance limits from that annotation.
         units: Unit name -> base-unit exponents and factor/offset (strings).
     """
 
@@ -354,6 +366,8 @@ class SspDescription:
     stop: float | None = None
     step: float | None = None
     master: dict[str, str] = field(default_factory=dict)
+    settle_time: float | None = None
+    limits: dict[str, float] = field(default_factory=dict)
     units: dict[str, dict[str, str]] = field(default_factory=dict)
 
 
@@ -486,6 +500,11 @@ def read_ssp(path: Path | str) -> SspDescription:
                 m = ann.find("cf:Master", NS)
                 if m is not None:
                     desc.master = dict(m.attrib)
+                met = m.find("cf:Metrics", NS) if m is not None else None
+                if met is not None:
+                    desc.settle_time = float(met.get("settle_time", "nan"))
+                    desc.limits = {lim.get("name", ""): float(lim.get("value", "nan"))
+                                   for lim in met.findall("cf:Limit", NS)}
     if desc.step is None and "step" in desc.master:
         desc.step = float(desc.master["step"])
     return desc
@@ -568,6 +587,23 @@ def load_ssp(path: Path | str, *, extract_to: Path | str | None = None) -> Any:
     return System(**kwargs)
 
 
+def load_ssp_scenario(path: Path | str, *, extract_to: Path | str | None = None) -> Any:
+    """An SSP archive as a :class:`cranefmu.config.Scenario`: :func:`load_ssp` plus the
+    metric settings (settle time, limits) that ``export-ssp`` keeps in the archive.
+
+    Raises:
+        SspError: As :func:`load_ssp`.
+    """
+    from .config import MetricSettings, Scenario
+
+    desc = read_ssp(path)
+    metrics = MetricSettings(limits=dict(desc.limits))
+    if desc.settle_time is not None:
+        metrics.settle_time = desc.settle_time
+    return Scenario(path=Path(path), system=load_ssp(path, extract_to=extract_to),
+                    metrics=metrics, description=f"SSP archive {Path(path).name}")
+
+
 # -- command line ---------------------------------------------------------------------------
 
 
@@ -579,7 +615,7 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
     scenario = _load(args)  # the same config, --set, --stop and --fmu-dir as `cranefmu run`
     try:
         out = export_ssp(scenario.system, Path(args.out),
-                         name=args.name or Path(args.config).stem)
+                         name=args.name or Path(args.config).stem, metrics=scenario.metrics)
     except SspError as exc:
         print(f"cranefmu export-ssp: error: {exc}", file=sys.stderr)
         return EXIT_CONFIG
