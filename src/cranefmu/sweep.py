@@ -557,9 +557,10 @@ def run_variant(task: Mapping[str, Any]) -> dict[str, Any]:
     Returns:
         The result record: the task's id, kind and values, ``status`` (``"ok"`` or
         ``"failed"``), ``error`` (message, empty when ok), ``metrics`` (name -> value),
-        ``wall_s`` (s), ``pid``, ``finished`` (UNIX time).
+        ``wall_s`` and ``cpu_s`` (s, of this variant in its worker), ``pid``, ``finished``
+        (UNIX time).
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     rec: dict[str, Any] = {"id": task["id"], "kind": task["kind"], "values": task["values"],
                            "status": "ok", "error": "", "metrics": {}}
     try:
@@ -570,6 +571,7 @@ def run_variant(task: Mapping[str, Any]) -> dict[str, Any]:
         if not isinstance(exc, CraneError) and type(exc).__name__ != "CoSimulationError":
             rec["error"] += "\n" + traceback.format_exc(limit=-3)
     rec["wall_s"] = time.perf_counter() - t0
+    rec["cpu_s"] = time.process_time() - c0
     rec["pid"] = os.getpid()
     rec["finished"] = time.time()
     return rec
@@ -780,7 +782,8 @@ def _json_default(o: Any) -> Any:
 
 def write_table(records: Iterable[Mapping[str, Any]], variables: Sequence[str],
                 path: Path) -> Path:
-    """CSV with one row per variant: id, kind, varied values, metrics, status, error, wall_s."""
+    """CSV with one row per variant: id, kind, varied values, metrics, status, error, wall
+    and CPU time (s)."""
     records = list(records)
     metric_names: list[str] = []
     for r in records:
@@ -789,13 +792,15 @@ def write_table(records: Iterable[Mapping[str, Any]], variables: Sequence[str],
                 metric_names.append(m)
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["variant", "kind", *variables, *metric_names, "status", "error", "wall_s"])
+        w.writerow(["variant", "kind", *variables, *metric_names, "status", "error", "wall_s",
+                    "cpu_s"])
         for r in records:
             vals, mets = r.get("values", {}), r.get("metrics", {})
             w.writerow([r["id"], r.get("kind", ""),
                         *(_fmt(vals.get(v)) for v in variables),
                         *(_fmt(mets.get(m)) for m in metric_names),
-                        r["status"], r.get("error", ""), _fmt(r.get("wall_s"))])
+                        r["status"], r.get("error", ""), _fmt(r.get("wall_s")),
+                        _fmt(r.get("cpu_s"))])
     return path
 
 
