@@ -208,6 +208,20 @@ def test_decimation_and_record_selection(step_fmu, drive_fmu):
     assert r.meta["decimation"] == 10
 
 
+def test_decimated_rows_equal_the_full_run(step_fmu, drive_fmu):
+    # Record-only variables are read only on recording steps; they must still be current.
+    lag = {"T_drive": 0.003, "dF_max": 1e9, "F_max": 1e7}
+    s = System(fmus=[FmuSpec("src", step_fmu, {"y1": 50.0, "t_step": 0.0035}),
+                     FmuSpec("d", drive_fmu, lag)],
+               connections=[("src.y", "d.F_ref")], stop=0.02)
+    full = simulate_system(s)
+    s.decimation = 4
+    dec = simulate_system(s)
+    np.testing.assert_array_equal(dec.time, full.time[::4])
+    np.testing.assert_array_equal(dec.data, full.data[::4])
+    assert np.any(dec["d.F"] != 0.0)
+
+
 def test_long_run_grows_the_record_buffer(drive_fmu):
     r = simulate_system(System(fmus=[FmuSpec("d", drive_fmu, {"T_drive": 0.5,
                                                             "F_ref": 1.0})], stop=10.0))
