@@ -127,7 +127,7 @@ def test_libcosim_runs_the_crane_like_the_master(crane_fmus: Path, tmp_path: Pat
 
 def test_fmpy_ssp_runner_cannot_start_the_crane(crane_fmus: Path, tmp_path: Path) -> None:
     """Documented limitation (docs/using-the-fmus.md): fmpy 0.3.32's simulate_ssp starts
-    every connected input at 0 (no initial exchange), so the controller gets z_ref = 0 at
+    every connected input at 0 (no initial exchange), so the controller gets l_rope = 0 at
     the first step and refuses it; it also cannot set the trajectory's String ``path``.
     """
     from fmpy.ssp.simulation import simulate_ssp
