@@ -228,15 +228,18 @@ class CraneController:
         ranges = {"m_load_range": (p["m_load_min"], p["m_load_max"]),
                   "l_rope_range": (p["l_rope_min"], p["l_rope_max"]), "g": self.g}
         # GainSchedule checks the design conditions on its grid at construction.
+        used = "; design parameters in use: " + ", ".join(
+            f"{s.name} = {p[s.name]:g} (allowed {s.range_text()})" for s in CONTROL_DESIGN_PARAMS)
         try:
             self.sched_y = GainSchedule(self.m_k, **ranges, **design)
         except DesignConditionError as exc:
-            raise DesignConditionError(f"CraneController y-axis (trolley): {exc}") from None
+            raise DesignConditionError(
+                f"CraneController y-axis (trolley): {exc}{used}") from None
         try:
             self.sched_x = GainSchedule(self.m_b + self.m_k, **ranges, **design)
         except DesignConditionError as exc:
             raise DesignConditionError(
-                f"CraneController x-axis (bridge + trolley): {exc}") from None
+                f"CraneController x-axis (bridge + trolley): {exc}{used}") from None
         self._fric = {d: self._friction_params(p, d)
                       for d in ("trolley", "bridge_right", "bridge_left")}
         self.obs_y = DisturbanceObserver(p["observer_pole_y"], p["observer_limit_y"])
