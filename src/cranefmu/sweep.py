@@ -555,8 +555,9 @@ def run_variant(task: Mapping[str, Any]) -> dict[str, Any]:
             :func:`make_tasks`.
 
     Returns:
-        The result record: the task's id, kind and values, ``status`` (``"ok"`` or
-        ``"failed"``), ``error`` (message, empty when ok), ``metrics`` (name -> value),
+        The result record: the task's id, kind and values, ``status`` (``"ok"``,
+        ``"failed"``, or ``"interrupted"`` by Ctrl-C, which is not recorded as finished),
+        ``error`` (message, empty when ok), ``metrics`` (name -> value),
         ``wall_s`` and ``cpu_s`` (s, of this variant in its worker), ``pid``, ``finished``
         (UNIX time).
     """
@@ -565,8 +566,14 @@ def run_variant(task: Mapping[str, Any]) -> dict[str, Any]:
                            "status": "ok", "error": "", "metrics": {}}
     try:
         rec["metrics"] = _run_scenario(task["base"], task["overrides"])
+    except KeyboardInterrupt:
+        rec["status"] = "interrupted"
+        rec["error"] = "interrupted (Ctrl-C)"
     except Exception as exc:  # a failing variant is a result, not the end of the sweep
-        rec["status"] = "failed"
+        if getattr(exc, "interrupted", False):  # the master stopped on Ctrl-C
+            rec["status"] = "interrupted"
+        else:
+            rec["status"] = "failed"
         rec["error"] = f"{type(exc).__name__}: {exc}".strip()
         if not isinstance(exc, CraneError) and type(exc).__name__ != "CoSimulationError":
             rec["error"] += "\n" + traceback.format_exc(limit=-3)
@@ -748,6 +755,8 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, workers: int | None = Non
             if jsonl.stat().st_size and not _ends_with_newline(jsonl):
                 fh.write("\n")  # after a write cut short: never extend the broken line
             for rec in stream:
+                if rec["status"] == "interrupted":
+                    continue  # not finished: --resume runs it again
                 # One line per variant as soon as it finishes: a crash loses nothing else.
                 fh.write(json.dumps(rec, default=_json_default) + "\n")
                 fh.flush()
@@ -923,6 +932,7 @@ def summary(spec: SweepSpec, outcome: SweepOutcome) -> str:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
+    out: Path | None = None
     try:
         spec = load_sweep(args.sweep)
         extra: dict[str, Any] = {}
@@ -937,6 +947,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         out = Path(args.out) if args.out else Path("sweeps") / spec.path.stem
         outcome = run_sweep(spec, out, workers=args.workers, scheduler=args.scheduler,
                             resume=args.resume)
+    except KeyboardInterrupt:
+        print(f"cranefmu sweep: interrupted; finished variants are kept in {out}; continue "
+              "with --resume", file=sys.stderr)
+        return 130
     except CraneError as exc:
         print(f"cranefmu sweep: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
