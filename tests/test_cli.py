@@ -210,3 +210,19 @@ def test_reference_scenario_meets_the_accuracy_bounds(fmu_dir, tmp_path) -> None
     assert m["max_skew"] <= 0.005
     # Steady window: the reference ends at 27 s, plus 3 s settling.
     assert m["t_motion_end"] == pytest.approx(27.0, abs=0.01)
+
+
+def test_run_accepts_an_ssp_archive_with_overrides(fmu_dir, tmp_path) -> None:
+    from cranefmu.master import FmuSpec, System
+    from cranefmu.ssp import export_ssp
+
+    system = System(fmus=[FmuSpec("d", fmu_dir / "Drive.fmu",
+                                  {"T_drive": 0.0, "dF_max": 1e9, "F_ref": 5.0})], stop=0.01)
+    ssp = export_ssp(system, tmp_path / "d.ssp")
+    out = tmp_path / "o"
+    assert main(["run", str(ssp), "--out", str(out), "--no-plots", "--stop", "0.004",
+                 "--set", "d.F_ref=7.0"]) == 0
+    r = Results.load(out / "results.npz")
+    assert r.time[-1] == pytest.approx(0.004)
+    np.testing.assert_array_equal(r["d.F"][1:], 7.0)
+    assert main(["run", str(ssp), "--set", "e.F_ref=1.0"]) == 2

@@ -459,22 +459,45 @@ def load_scenario(path: Path | str, overrides: Mapping[str, Any] | None = None, 
                   fmu_dir: Path | str | None = None) -> Scenario:
     """A scenario from a ``.toml`` config or an ``.ssp`` archive (dispatch on the suffix).
 
-    SSP archives are read by :func:`cranefmu.ssp.load_ssp` (``path -> System``); overrides
-    and ``fmu_dir`` apply to TOML configs only.
+    SSP archives are read by :mod:`cranefmu.ssp` (``load_ssp_scenario``, or ``load_ssp``
+    returning a System). For them, overrides may set simulation keys (``"stop"``,
+    ``"simulation.algorithm"``, ...) and ``"inst.param"`` values; ``fmu_dir`` does not
+    apply (the archive carries its FMUs).
     """
     path = Path(path)
-    if path.suffix.lower() == ".ssp":
-        if overrides or fmu_dir is not None:
-            raise ConfigError(path, "", "overrides and --fmu-dir apply to .toml configs only")
-        try:
-            from .ssp import load_ssp
-        except ImportError as exc:
-            raise ConfigError(path, "", f"SSP support is not available: {exc}") from None
-        if not path.is_file():
-            raise ConfigError(path, "", "the file does not exist")
-        try:
-            system = load_ssp(path)
-        except CraneError as exc:
-            raise ConfigError(path, "", str(exc)) from None
-        return Scenario(path=path, system=system)
-    return load_config(path, overrides, fmu_dir=fmu_dir)
+    if path.suffix.lower() != ".ssp":
+        return load_config(path, overrides, fmu_dir=fmu_dir)
+    if fmu_dir is not None:
+        raise ConfigError(path, "--fmu-dir", "an SSP archive carries its own FMUs")
+    if not path.is_file():
+        raise ConfigError(path, "", "the file does not exist")
+    try:
+        from . import ssp
+    except ImportError as exc:
+        raise ConfigError(path, "", f"SSP support is not available: {exc}") from None
+    try:
+        if hasattr(ssp, "load_ssp_scenario"):
+            scenario = ssp.load_ssp_scenario(path)
+        else:
+            scenario = Scenario(path=path, system=ssp.load_ssp(path))
+    except CraneError as exc:
+        raise ConfigError(path, "", str(exc)) from None
+    system = scenario.system
+    specs = {f.name: f for f in system.fmus}
+    for key, value in (overrides or {}).items():
+        parts = key.split(".")
+        if parts[0] == "simulation" and len(parts) == 2:
+            parts = parts[1:]
+        if len(parts) == 1 and parts[0] in SIMULATION_KEYS:
+            setattr(system, parts[0], value)
+        elif len(parts) == 2 and parts[0] in specs:
+            specs[parts[0]].parameters[parts[1]] = value
+        else:
+            raise ConfigError(path, key, "overrides of an SSP archive are simulation keys "
+                              f"({', '.join(SIMULATION_KEYS)}) or 'instance.parameter' with "
+                              f"an instance of {', '.join(specs)}")
+    try:
+        check_system(system)
+    except SystemDefinitionError as exc:
+        raise ConfigError(path, "", str(exc)) from None
+    return scenario
