@@ -35,6 +35,7 @@ Native wrapper (Linux)
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib
 import math
@@ -463,6 +464,16 @@ def compile_wrapper(dest: Path, support: NativeSupport | None = None) -> Path:
     return dest
 
 
+@functools.lru_cache(maxsize=4)
+def _wrapper_bytes(compiler: str, libpython: str, soname: str, source: bytes) -> bytes:
+    """The compiled wrapper, once per process and configuration (it serves every FMU)."""
+    del source  # part of the cache key only: an edited wrapper is compiled again
+    with tempfile.TemporaryDirectory(prefix="cranefmu_native_") as tmp:
+        lib = compile_wrapper(Path(tmp) / "wrapper.so",
+                              NativeSupport(compiler or None, libpython, soname))
+        return lib.read_bytes()
+
+
 # -- building -----------------------------------------------------------------------------
 
 def _entry_script(name: str, tag: str, script: str) -> str:
@@ -556,7 +567,8 @@ def build_fmu(name: str, out_dir: Path | str, native: bool | None = None) -> Pat
             sys.path[:] = saved_path
             for mod in [m for m in sys.modules if m == script.stem or m.startswith(tag)]:
                 del sys.modules[mod]
-        wrapper = compile_wrapper(tmpd / "wrapper.so", support) if use_native else None
+        wrapper = _wrapper_bytes(support.compiler or "", support.libpython, support.soname,
+                                 NATIVE_SOURCE.read_bytes()) if use_native else None
         dest = out_dir / f"{name}.fmu"
         tmp_dest = out_dir / f".{name}.fmu.tmp"
         with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(tmp_dest, "w",
@@ -567,7 +579,7 @@ def build_fmu(name: str, out_dir: Path | str, native: bool | None = None) -> Pat
                     data = patch_model_description(data, cls, tag, wrapper is not None)
                 elif wrapper is not None and info.filename == f"binaries/linux64/{name}.so":
                     zout.writestr(f"binaries/linux64/{name}.pythonfmu.so", data)
-                    data = wrapper.read_bytes()
+                    data = wrapper
                 zout.writestr(info.filename, data)
         os.replace(tmp_dest, dest)
     return dest
