@@ -45,9 +45,12 @@ the restored parameters first.
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import json
 import math
 import traceback
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import pythonfmu
@@ -59,6 +62,57 @@ from ..params import ParamSpec, VarSpec, validate
 
 #: pythonfmu release the FMUs are built for (cranefmu.build checks the installed one).
 PYTHONFMU_VERSION = "0.7.0"
+
+#: Methods pythonfmu's C layer calls on an instance (PySlaveInstance.cpp).
+C_ENTRY_POINTS = (
+    "setup_experiment", "enter_initialization_mode", "exit_initialization_mode", "do_step",
+    "terminate", "get_real", "get_integer", "get_boolean", "get_string", "set_real",
+    "set_integer", "set_boolean", "set_string", "_get_fmu_state", "_set_fmu_state",
+)
+
+_py_incref = ctypes.pythonapi.Py_IncRef
+_py_incref.argtypes = [ctypes.py_object]
+_py_incref.restype = None
+
+
+def _restore_c_references(slave: Fmi2Slave) -> None:
+    """Give back the references pythonfmu's C layer is about to release wrongly.
+
+    pythonfmu 0.7.0's ``handle_py_exception`` (every Python exception that reaches the C
+    layer) calls ``cleanPyObject()``, which releases the instance's references to the FMU
+    class, the slave object and its log queue without clearing the pointers; the instance
+    lives on and ``fmi2FreeInstance`` releases them once more. Measured with
+    ``sys.getrefcount`` from an fmpy host: each refused call drops the three counts by one.
+    The log queue is then freed after the second refusal while the slave still uses it (a
+    segfault on the next call), and after one refusal freeing the instance frees it twice
+    (heap corruption, "corrupted double-linked list" when the process exits).
+    """
+    for obj in (type(slave), slave, slave._get_log_queue()):
+        _py_incref(obj)
+
+
+def _c_entry(method: Callable[..., Any]) -> Callable[..., Any]:
+    """Wrap a method the C layer calls so that an escaping exception is compensated for
+    (:func:`_restore_c_references`) exactly once per C call, also when entry points call
+    each other."""
+    if getattr(method, "_cranefmu_c_entry", False):
+        return method
+
+    @functools.wraps(method)
+    def entry(self: Any, *args: Any, **kwargs: Any) -> Any:
+        depth = self.__dict__.get("_c_depth", 0)
+        self.__dict__["_c_depth"] = depth + 1
+        try:
+            return method(self, *args, **kwargs)
+        except BaseException:
+            if depth == 0:
+                _restore_c_references(self)
+            raise
+        finally:
+            self.__dict__["_c_depth"] = depth
+
+    entry._cranefmu_c_entry = True  # type: ignore[attr-defined]
+    return entry
 
 
 class StringParam:
@@ -131,6 +185,13 @@ class CraneSlave(Fmi2Slave):
                      f"(another FMU's copy?); built for {PYTHONFMU_VERSION}",
                      Fmi2Status.warning)
 
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        # A subclass that overrides a C entry point keeps the reference compensation.
+        for name in C_ENTRY_POINTS:
+            if name in cls.__dict__:
+                setattr(cls, name, _c_entry(cls.__dict__[name]))
+
     @classmethod
     def variable_specs(cls) -> dict[str, ParamSpec | VarSpec]:
         """Name -> spec (unit, description, range) of every Real variable of this FMU.
@@ -156,10 +217,11 @@ class CraneSlave(Fmi2Slave):
     def _param_setter(self, name: str, tunable: bool):
         def setter(value: Any) -> None:
             if self._initialized and not tunable:
-                raise ParameterError(
-                    f"parameter '{name}' may not change after initialisation "
-                    f"(variability fixed); it stays {getattr(self, name)!r}"
-                )
+                msg = (f"parameter '{name}' may not change after initialisation "
+                       f"(variability fixed); it stays {getattr(self, name)!r}")
+                # Logged as plain text: pythonfmu logs only the exception's repr.
+                self.log(f"{self.instance_name}: {msg}", Fmi2Status.error)
+                raise ParameterError(msg)
             setattr(self, name, value)
             self._dirty = True
         return setter
@@ -302,3 +364,8 @@ class CraneSlave(Fmi2Slave):
                 self._build_model()
             self._restore_hidden_state(json.loads(json.dumps(state["hidden"])))
             self._dirty = False
+
+
+for _name in C_ENTRY_POINTS:
+    setattr(CraneSlave, _name, _c_entry(getattr(CraneSlave, _name)))
+del _name
