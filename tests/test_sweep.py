@@ -271,7 +271,7 @@ def small_sweep(tmp_path: Path, drive: Path) -> sw.SweepSpec:
     return sw.load_sweep(p)
 
 
-def check_small_sweep(outcome: sw.SweepOutcome) -> None:
+def check_small_sweep(outcome: sw.SweepOutcome, in_workers: bool = True) -> None:
     """Every variant recorded once; the impossible ones failed naming the parameter; the
     others reached the saturated command (1 s >> the drive lags, so within 1 N)."""
     import os
@@ -279,7 +279,8 @@ def check_small_sweep(outcome: sw.SweepOutcome) -> None:
     recs = outcome.records
     assert sorted(recs) == ["g0000", "g0001", "g0002", "g0003", "r0000", "r0001"]
     for vid, r in recs.items():
-        assert r["pid"] != os.getpid()  # ran in a worker process
+        if in_workers:
+            assert r["pid"] != os.getpid()  # ran in a worker process
         if r["values"]["d2.dF_max"] < 0:
             assert r["status"] == "failed"
             assert "dF_max" in r["error"] and "-5" in r["error"]
@@ -350,3 +351,26 @@ def test_names_unknown_to_the_base_scenario_exit_2(tmp_path: Path, capsys,
         spec.path.write_text(text)
         assert sw.main([str(spec.path), "--out", str(tmp_path / "o")]) == 2
         assert key in capsys.readouterr().err
+
+
+def test_interrupted_variants_are_not_recorded_and_run_on_resume(
+        tmp_path: Path, fmu_paths: dict[str, Path], monkeypatch: pytest.MonkeyPatch) -> None:
+    spec = small_sweep(tmp_path, fmu_paths["Drive"])
+    out = tmp_path / "out"
+    real = sw._run_scenario
+    calls: list[float] = []
+
+    def interrupt_big_f_max(base: str, overrides: dict) -> dict:
+        calls.append(overrides.get("d1.F_max", math.nan))
+        if overrides.get("d1.F_max") == 2000.0:
+            raise KeyboardInterrupt
+        return real(base, overrides)
+
+    monkeypatch.setattr(sw, "_run_scenario", interrupt_big_f_max)
+    first = sw.run_sweep(spec, out, workers=1, progress=False)  # in this process
+    assert len(calls) == 6
+    assert sorted(first.records) == ["g0000", "g0001", "r0000", "r0001"]  # g0002/3 missing
+    monkeypatch.setattr(sw, "_run_scenario", real)
+    again = sw.run_sweep(spec, out, workers=2, resume=True, progress=False)
+    assert sorted(again.ran) == ["g0002", "g0003"]
+    check_small_sweep(again, in_workers=False)
