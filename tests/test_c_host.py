@@ -146,3 +146,19 @@ def test_fmu_state_in_the_c_host(host, fmus) -> None:
     assert res.returncode == 0, res.stdout + res.stderr
     F = d.values(res.stdout)["F"]
     assert F[0] == F[1] == pytest.approx(500 * (1 - math.exp(-10.0)), rel=1e-12)
+
+
+def test_repeated_refusals_leave_the_process_intact(host, fmus) -> None:
+    """Refused calls (Python exceptions in pythonfmu's C layer), a fresh instance and process
+    exit: no crash, no heap corruption reported by glibc at exit (exit code 0)."""
+    name = "CranePlant" if "CranePlant" in fmus else "Drive"
+    f = fmus[name]
+    first_param = next(v.name for v in f.md.modelVariables if v.causality == "parameter"
+                       and v.type == "Real" and v.variability == "fixed")
+    res = f.run(host, "init 0", f"set {first_param} 1", f"set {first_param} 2",
+                f"set {first_param} 3", "step 2 0.001", "new", "init 0", "step 2 0.001", "end")
+    assert res.returncode == 0, res.stdout + res.stderr
+    st = statuses(res.stdout)
+    assert [s for n, s in st if n == "setReal"] == [3, 3, 3]
+    assert st[-1] == ("terminate", 0)
+    assert "corrupted" not in res.stderr and "double free" not in res.stderr
