@@ -871,7 +871,7 @@ def write_plots(spec: SweepSpec, records: Sequence[Mapping[str, Any]], out_dir: 
             for j in range(len(va)):
                 ax.text(j, i, "failed" if np.isnan(z[i, j]) else f"{z[i, j]:.3g}",
                         ha="center", va="center", color="w", fontsize=7)
-        fig.colorbar(im, ax=ax, label=metric)
+        fig.colorbar(im, ax=ax, label=_metric_label(metric))
         ax.set_title(f"{metric} over {a} × {b}")
         p = out_dir / f"heatmap_{metric}.png"
         fig.savefig(p, dpi=120)
@@ -883,7 +883,7 @@ def write_plots(spec: SweepSpec, records: Sequence[Mapping[str, Any]], out_dir: 
         ax.hist(vals, bins=max(5, min(30, vals.size // 2)), color="C0", alpha=0.8)
         p95 = float(np.percentile(vals, 95))
         ax.axvline(p95, color="C3", ls="--", label=f"95th percentile {p95:.3g}")
-        ax.set_xlabel(metric)
+        ax.set_xlabel(_metric_label(metric))
         ax.set_ylabel("samples")
         n_fail = sum(1 for r in records
                      if r.get("kind") in ("random", "product") and r["status"] != "ok")
@@ -899,6 +899,13 @@ def write_plots(spec: SweepSpec, records: Sequence[Mapping[str, Any]], out_dir: 
 def _label(name: str, units: Mapping[str, str] | None = None) -> str:
     unit = DERIVED_VARIABLES.get(name) or (units or {}).get(name)
     return f"{name} [{unit}]" if unit else name
+
+
+def _metric_label(metric: str) -> str:
+    """Metric name with its unit (cranefmu.metrics: errors and skew in m, forces in N)."""
+    unit = ("deg" if metric.endswith("_deg") else "N" if metric.startswith("peak_force")
+            else "m" if "error" in metric or "skew" in metric else "")
+    return f"{metric} [{unit}]" if unit else metric
 
 
 def variable_units(info: BaseInfo, names: Iterable[str]) -> dict[str, str]:
