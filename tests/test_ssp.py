@@ -309,3 +309,81 @@ def test_cli_export_of_a_bad_config_exits_2(tmp_path: Path, capsys: pytest.Captu
     assert main(["export-ssp", str(bad), str(tmp_path / "x.ssp")]) == 2
     assert "simulation.step" in capsys.readouterr().err
     assert not (tmp_path / "x.ssp").exists()
+
+
+FOREIGN_SSD = """<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription version="1.0" name="foreign"
+    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
+    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues">
+  <ssd:System name="foreign">
+    <ssd:Elements>
+      <ssd:Component name="a" source="resources/drive.fmu">
+        <ssd:Connectors>
+          <ssd:Connector name="F" kind="output"><ssc:Real/></ssd:Connector>
+        </ssd:Connectors>
+        <ssd:ParameterBindings>
+          <ssd:ParameterBinding>
+            <ssd:ParameterValues>
+              <ssv:ParameterSet version="1.0" name="a">
+                <ssv:Parameters>
+                  <ssv:Parameter name="F_ref"><ssv:Real value="1000"/></ssv:Parameter>
+                  <ssv:Parameter name="T_drive"><ssv:Real value="0.02"/></ssv:Parameter>
+                </ssv:Parameters>
+              </ssv:ParameterSet>
+            </ssd:ParameterValues>
+          </ssd:ParameterBinding>
+        </ssd:ParameterBindings>
+      </ssd:Component>
+      <ssd:Component name="b" source="resources/drive.fmu">
+        <ssd:Connectors>
+          <ssd:Connector name="F_ref" kind="input"><ssc:Real/></ssd:Connector>
+          <ssd:Connector name="F" kind="output"><ssc:Real/></ssd:Connector>
+        </ssd:Connectors>
+      </ssd:Component>
+    </ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startElement="a" startConnector="F" endElement="b" endConnector="F_ref"
+          >%(transformation)s</ssd:Connection>
+    </ssd:Connections>
+  </ssd:System>
+  <ssd:DefaultExperiment startTime="0" stopTime="0.03"/>
+</ssd:SystemStructureDescription>
+"""
+
+
+def _foreign(drive: Path, path: Path, transformation: str = "") -> Path:
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("SystemStructure.ssd", FOREIGN_SSD % {"transformation": transformation})
+        zf.write(drive, "resources/drive.fmu")
+    return path
+
+
+def test_load_ssp_reads_an_archive_from_another_tool(drive: Path, tmp_path: Path) -> None:
+    """Inline parameter values, no cranefmu annotation: master defaults, SSD wiring only."""
+    from fmpy.ssp.ssd import read_ssd
+
+    ssp = _foreign(drive, tmp_path / "foreign.ssp")
+    read_ssd(str(ssp), validate=True)  # the hand-written SSD itself is valid SSP 1.0
+    system = load_ssp(ssp, extract_to=tmp_path / "x")
+    assert [f.name for f in system.fmus] == ["a", "b"]
+    assert system.fmus[0].parameters == {"F_ref": 1000.0, "T_drive": 0.02}
+    assert system.connections == [("a.F", "b.F_ref")] and system.auto_connect is False
+    assert (system.algorithm, system.step, system.stop) == ("gauss-seidel", 1e-3, 0.03)
+    res = simulate_system(system)
+    a1, a2 = math.exp(-H / 0.02), math.exp(-H / 0.01)
+    k = np.arange(31)
+    f_a = F_CMD * (1 - a1 ** k)
+    np.testing.assert_allclose(res["a.F"], f_a, rtol=1e-12, atol=1e-9)
+    f_b = np.zeros(31)
+    for i in range(30):  # Gauss-Seidel: b reads a's output of the same step
+        f_b[i + 1] = a2 * f_b[i] + (1 - a2) * f_a[i + 1]
+    np.testing.assert_allclose(res["b.F"], f_b, rtol=1e-12, atol=1e-9)
+
+
+def test_load_ssp_refuses_what_the_master_would_not_apply(drive: Path, tmp_path: Path
+                                                          ) -> None:
+    ssp = _foreign(drive, tmp_path / "lt.ssp",
+                   transformation='<ssc:LinearTransformation factor="2"/>')
+    with pytest.raises(SspError, match="a.F -> b.F_ref has a transformation"):
+        load_ssp(ssp, extract_to=tmp_path / "x")
