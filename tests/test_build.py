@@ -222,6 +222,25 @@ def test_without_a_compiler_the_plain_fmu_is_built_and_explained(monkeypatch, tm
     assert zipfile.ZipFile(path).read("binaries/linux64/Drive.so") == \
         build.pythonfmu_binary().read_bytes()
 
+    # ... and reports pythonfmu's own statuses (the native wrapper maps both to fmi2Error).
+    from fmpy import extract
+    from fmpy.fmi1 import FMICallException
+
+    from conftest import FmuInstance
+
+    plain = FmuInstance("Drive", Path(extract(str(path), str(tmp_path / "x"))), "plain")
+    try:
+        plain.initialize()
+        with pytest.raises(FMICallException) as refused_param:
+            plain.set({"F_max": 1.0})
+        plain.set({"F_ref": math.nan})
+        with pytest.raises(FMICallException) as refused_step:
+            plain.step(0.01)
+        assert (refused_param.value.status, refused_step.value.status) == (4, 2)  # Fatal, Discard
+        assert "F_ref" in plain.messages()
+    finally:
+        plain.free()
+
 
 def test_cli_build_into_a_folder(tmp_path: Path) -> None:
     res = subprocess.run([sys.executable, "-m", "cranefmu.cli", "build", "--out", str(tmp_path),
