@@ -86,9 +86,18 @@ def test_ssd_describes_the_system(chain_ssp: Path, drive: Path) -> None:
     mds = check_system(system)["mds"]
     for comp in desc.components:
         md_vars = {v.name: v for v in mds[comp.name].modelVariables}
-        for name, (kind, typ, _unit) in comp.connectors.items():
+        for name, (kind, typ, unit) in comp.connectors.items():
             assert md_vars[name].causality == kind
             assert md_vars[name].type == typ
+            assert unit == md_vars[name].unit  # the build declares a unit on every Real
+    # Every unit used is defined with the SI base-unit exponents of the FMU's definition.
+    md_units = {u.name: u.baseUnit for u in mds["d1"].unitDefinitions}
+    assert set(desc.units) == {"N", "N/s", "s"}
+    for uname, base in desc.units.items():
+        exps = {k: int(v) for k, v in base.items()}
+        assert exps == {k: getattr(md_units[uname], k) for k in ("kg", "m", "s", "A", "K",
+                                                                 "mol", "cd", "rad")
+                        if getattr(md_units[uname], k)}
         outputs = {n for n, v in md_vars.items() if v.causality == "output"}
         assert outputs <= set(comp.connectors)
     # d1's input is unconnected: left out (fmpy would wire it to a wrong source).

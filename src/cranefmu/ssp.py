@@ -161,13 +161,16 @@ def _unit_element(parent: ET.Element, name: str, definition: Any) -> None:
     ET.SubElement(unit, _q("ssc", "BaseUnit"), attrs)
 
 
-def _connector(parent: ET.Element, var: Any, kind: str, units: dict[str, Any]) -> None:
+def _connector(parent: ET.Element, var: Any, kind: str, units: set[str],
+               unit_defs: dict[str, Any]) -> None:
     con = ET.SubElement(parent, _q("ssd", "Connector"), name=var.name, kind=kind)
     if var.type == "Real":
         unit = _unit_of(var)
-        attrs = {"unit": unit} if unit else {}
-        if unit:
-            units.setdefault(unit, None)
+        # SSP requires every referenced unit to be defined with its SI base units; a unit
+        # the FMU does not define is left out rather than guessed.
+        attrs = {"unit": unit} if unit in unit_defs else {}
+        if attrs:
+            units.add(unit)
         ET.SubElement(con, _q("ssc", "Real"), attrs)
     else:
         ET.SubElement(con, _q("ssc", var.type))
@@ -180,6 +183,9 @@ def _parameter_set(name: str, spec: Any, variables: dict[str, Any]) -> bytes:
     params = ET.SubElement(root, _q("ssv", "Parameters"))
     for pname, value in spec.parameters.items():
         var = variables[pname]
+        if var.type == "Enumeration":
+            raise SspError(f"{spec.name}.{pname} is an Enumeration; SSP parameter sets give "
+                           "enumerations by item name, which cranefmu does not write")
         p = ET.SubElement(params, _q("ssv", "Parameter"), name=pname)
         ET.SubElement(p, _q("ssv", var.type),
                       value=_value_text(var.type, value, f"{spec.name}.{pname}"))
@@ -218,7 +224,7 @@ def build_ssd(system: Any, *, name: str = "crane", sources: dict[str, str] | Non
     sysel = ET.SubElement(root, _q("ssd", "System"), name=name,
                           description="crane co-simulation exported by cranefmu")
     elements = ET.SubElement(sysel, _q("ssd", "Elements"))
-    units: dict[str, Any] = {}
+    units: set[str] = set()
     unit_defs: dict[str, Any] = {}
     ssv_files: dict[str, bytes] = {}
     for spec in system.fmus:
@@ -235,7 +241,7 @@ def build_ssd(system: Any, *, name: str = "crane", sources: dict[str, str] | Non
                     continue
                 if kind == "input" and (spec.name, v.name) not in connected_inputs:
                     continue
-                _connector(cons, v, kind, units)
+                _connector(cons, v, kind, units, unit_defs)
         if spec.parameters:
             ssv_path = f"resources/{spec.name}.ssv"
             ssv_files[ssv_path] = _parameter_set(spec.name, spec, variables)
