@@ -117,11 +117,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         last = f" up to t = {partial.time[-1]:.6g} s" if n else ""
         print(f"  partial results ({n} rows{last}) and error.json in {out}/", file=sys.stderr)
         if partial is not None and n > 1 and not args.no_plots:
-            make_plots(partial, out / "plots")
+            make_plots(partial, out / "plots", scenario.metrics.settle_time)
         return EXIT_INTERRUPTED if exc.interrupted else EXIT_SIM_FAILED
     metrics = compute_metrics(results, scenario)
     _write_metrics(out / "metrics.json", metrics)
-    plots = [] if args.no_plots else make_plots(results, out / "plots")
+    plots = [] if args.no_plots else make_plots(results, out / "plots",
+                                                scenario.metrics.settle_time)
     print(f"{args.config}: {len(results)} rows, t = {results.time[0]:g} … "
           f"{results.time[-1]:g} s, {results.meta['algorithm']} "
           f"({' -> '.join(results.meta['order'])})")
@@ -163,7 +164,10 @@ def _cmd_plot(args: argparse.Namespace) -> int:
         print(f"cranefmu plot: {npz} does not exist (run `cranefmu run` first)",
               file=sys.stderr)
         return EXIT_CONFIG
-    plots = make_plots(Results.load(npz), d / "plots")
+    settle = None
+    if (d / "metrics.json").is_file():
+        settle = json.loads((d / "metrics.json").read_text()).get("settle_time")
+    plots = make_plots(Results.load(npz), d / "plots", settle)
     for p in plots:
         print(f"wrote {p}")
     return EXIT_OK

@@ -15,6 +15,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from .metrics import motion_end_time
 from .results import Results
 
 _PARTS = (("u_pbc", "feedback (PBC)"), ("u_id", "inverse dynamics"),
@@ -49,8 +50,16 @@ def _finish(ax, xlabel: str | None, ylabel: str) -> None:
         ax.legend(loc="best", fontsize=8)
 
 
-def make_plots(results: Results, out_dir: Path | str) -> list[Path]:
-    """Draw every figure whose variables are present into ``out_dir``; return the files."""
+def make_plots(results: Results, out_dir: Path | str, settle_time: float | None = None
+               ) -> list[Path]:
+    """Draw every figure whose variables are present into ``out_dir``; return the files.
+
+    Args:
+        results: Recorded results.
+        out_dir: Folder for the PNG files.
+        settle_time: s; when given, the metrics' steady window (end of the reference motion
+            plus ``settle_time``, see :mod:`cranefmu.metrics`) is shaded in the error plot.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t = results.time
@@ -66,11 +75,13 @@ def make_plots(results: Results, out_dir: Path | str) -> list[Path]:
         for i, (b, label) in enumerate((("y", "y (along the bridge)"),
                                         ("z", "z (up, 0 at the trolley)"))):
             ax = fig.add_subplot(1, 2, i + 1)
-            if have_ref:
-                ax.plot(ref["x"], ref[b], "--", color="0.4", label="reference")
+            # Reference dashed on top: with mm errors the two lines coincide.
             if have_load:
-                ax.plot(load["x"], load[b], color="C0", label="load (true)")
+                ax.plot(load["x"], load[b], color="C0", lw=2.5, alpha=0.6, label="load (true)")
                 ax.plot(load["x"][:1], load[b][:1], "o", color="C2", label="start")
+                ax.plot(load["x"][-1:], load[b][-1:], "s", color="C3", label="end")
+            if have_ref:
+                ax.plot(ref["x"], ref[b], "--", color="k", lw=1.0, label="reference")
             ax.set_title(f"x-{b} plane")
             ax.set_aspect("equal", adjustable="datalim")
             _finish(ax, "x (along the runway) [m]", f"{label} [m]")
@@ -78,10 +89,10 @@ def make_plots(results: Results, out_dir: Path | str) -> list[Path]:
 
         fig, axes = _figure(3, "Load position: reference and actual")
         for ax, a in zip(axes, "xyz", strict=True):
-            if ref[a] is not None:
-                ax.plot(t, ref[a], "--", color="0.4", label=f"{a}_ref")
             if load[a] is not None:
-                ax.plot(t, load[a], color="C0", label=f"{a}_load")
+                ax.plot(t, load[a], color="C0", lw=2.5, alpha=0.6, label=f"{a}_load")
+            if ref[a] is not None:
+                ax.plot(t, ref[a], "--", color="k", lw=1.0, label=f"{a}_ref")
             _finish(ax, "time [s]" if a == "z" else None, f"{a} [m]")
         written.append(_save(fig, out / "axes.png"))
 
@@ -93,6 +104,11 @@ def make_plots(results: Results, out_dir: Path | str) -> list[Path]:
         _finish(axes[0], None, "error [mm]")
         axes[1].plot(t, np.sqrt(e["x"] ** 2 + e["y"] ** 2 + e["z"] ** 2), color="C3",
                      label="|e| (3-D)")
+        t_end = motion_end_time(results) if settle_time is not None else None
+        if t_end is not None and t_end + settle_time < t[-1]:
+            for ax in axes:
+                ax.axvspan(t_end + settle_time, t[-1], color="C2", alpha=0.12,
+                           label="steady window" if ax is axes[1] else None)
         _finish(axes[1], "time [s]", "error [mm]")
         written.append(_save(fig, out / "errors.png"))
 
