@@ -49,6 +49,7 @@ import signal
 import sys
 import tempfile
 import time as _time
+import traceback
 from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -1020,9 +1021,10 @@ def simulate_system(system: System, *, out_dir: Path | None = None,
             except KeyboardInterrupt:
                 failure = _failure(_CallFailed(None, "interrupted", None,
                                                "interrupted (Ctrl-C)"), run)
-            except Exception as exc:  # a broken FMU binary or fmpy problem
+            except Exception as exc:  # a broken FMU binary, an fmpy or a master problem
                 failure = _failure(_CallFailed(None, "master", None,
                                                f"{type(exc).__name__}: {exc}"), run)
+                failure.log.append(traceback.format_exc())
     finally:
         if pbar is not None:
             pbar.close()
