@@ -134,9 +134,10 @@ def test_set_overrides_a_parameter(fmu_dir, tmp_path, capsys) -> None:
 
 
 def _failing_config(tmp_path: Path, step_fmu: Path, fmu_dir: Path, stop: float,
-                    **src: float) -> Path:
+                    **src: float | str) -> Path:
     """StepSource ``src`` (parameters ``src``) feeding a Drive's F_ref."""
-    params = ", ".join(f"{k} = {v!r}" for k, v in src.items())
+    params = ", ".join(f"{k} = {v!r}" if not isinstance(v, str) else f"{k} = '{v}'"
+                       for k, v in src.items())
     cfg = tmp_path / "fail.toml"
     cfg.write_text(f"""
 [simulation]
@@ -176,12 +177,18 @@ def test_failing_run_exits_1_with_partial_results_and_report(fmu_dir, step_fmu, 
 
 
 def test_ctrl_c_stops_the_run_with_exit_130_and_partial_results(fmu_dir, step_fmu, tmp_path):
-    cfg = _failing_config(tmp_path, step_fmu, fmu_dir, 60.0, t_sleep=0.0, sleep_s=0.005)
+    marker = tmp_path / "stepping"
+    cfg = _failing_config(tmp_path, step_fmu, fmu_dir, 60.0, t_sleep=0.0, sleep_s=0.005,
+                          touch_file=str(marker))
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "cranefmu.cli", "run", str(cfg), "--out",
                              str(out), "--no-plots"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env={**os.environ, "CI": "1"})
-    time.sleep(8.0)  # imports, instantiation, then a few hundred slow steps
+    deadline = time.monotonic() + 60.0
+    while not marker.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert marker.exists(), "the run never started stepping"
+    time.sleep(0.5)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
