@@ -68,7 +68,7 @@ FMU_MODULES: dict[str, str] = {
 #: Top-level modules that run only in the master process and are not bundled into FMUs.
 NOT_BUNDLED = frozenset({
     "build.py", "cli.py", "master.py", "config.py", "plots.py", "ssp.py", "sweep.py",
-    "bench.py", "__main__.py",
+    "bench.py", "__main__.py", "docs.py", "osp.py", "results.py", "metrics.py",
 })
 
 
