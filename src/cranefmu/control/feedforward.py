@@ -83,16 +83,19 @@ def state_transformation(ref: Mapping[str, float], g: float = 9.81) -> DesiredSt
         ValueError: the load is not below the trolley (z_ref ≥ 0) or the load accelerates
             downwards at g or more (z̈ + g ≤ 0), where the rope would go slack.
     """
-    x = Jet.from_derivatives([ref[f"x_ref{s}"] for s in ("", "_d1", "_d2", "_d3", "_d4")])
-    y = Jet.from_derivatives([ref[f"y_ref{s}"] for s in ("", "_d1", "_d2", "_d3", "_d4")])
-    z = Jet.from_derivatives([ref[f"z_ref{s}"] for s in ("", "_d1", "_d2", "_d3", "_d4")])
+    # Only value, rate and acceleration of the results are used, so jets of order 2 suffice:
+    # positions enter with their first two derivatives, accelerations with theirs (the
+    # load derivatives of order 3 and 4); every result is then exact up to its second
+    # derivative (this is where the planner's fourth derivative is needed).
+    x = Jet.from_derivatives([ref["x_ref"], ref["x_ref_d1"], ref["x_ref_d2"]], order=2)
+    y = Jet.from_derivatives([ref["y_ref"], ref["y_ref_d1"], ref["y_ref_d2"]], order=2)
+    z = Jet.from_derivatives([ref["z_ref"], ref["z_ref_d1"], ref["z_ref_d2"]], order=2)
     if not z.c[0] < 0.0:
         raise ValueError(f"z_ref = {z.c[0]!r} m: the load must hang below the trolley (z < 0)")
-    # The accelerations are jets of (f'', f''', f'''') with f^(5), f^(6) unknown (zero):
-    # every result below is exact up to its second derivative, which is all we use.
-    ax = Jet.from_derivatives([ref["x_ref_d2"], ref["x_ref_d3"], ref["x_ref_d4"]])
-    ay = Jet.from_derivatives([ref["y_ref_d2"], ref["y_ref_d3"], ref["y_ref_d4"]])
-    azg = Jet.from_derivatives([ref["z_ref_d2"] + g, ref["z_ref_d3"], ref["z_ref_d4"]])
+    ax = Jet.from_derivatives([ref["x_ref_d2"], ref["x_ref_d3"], ref["x_ref_d4"]], order=2)
+    ay = Jet.from_derivatives([ref["y_ref_d2"], ref["y_ref_d3"], ref["y_ref_d4"]], order=2)
+    azg = Jet.from_derivatives([ref["z_ref_d2"] + g, ref["z_ref_d3"], ref["z_ref_d4"]],
+                               order=2)
     if not azg.c[0] > 0.0:
         raise ValueError(f"z_ref_d2 = {ref['z_ref_d2']!r} m/s²: the load would fall faster "
                          f"than g = {g} m/s² and the rope go slack")

@@ -35,6 +35,13 @@ class Jet:
     def __init__(self, coeffs: Sequence[float]) -> None:
         self.c = [float(v) for v in coeffs]
 
+    @classmethod
+    def _raw(cls, coeffs: list[float]) -> Jet:
+        # Internal results are already lists of floats: skip the conversion (hot path).
+        j = cls.__new__(cls)
+        j.c = coeffs
+        return j
+
     # -- construction / read-out ------------------------------------------------------
 
     @classmethod
@@ -79,7 +86,7 @@ class Jet:
             if len(other.c) != len(self.c):
                 raise ValueError(f"jet orders differ: {self.order} and {other.order}")
             return other
-        return Jet([float(other)] + [0.0] * self.order)
+        return Jet._raw([float(other)] + [0.0] * self.order)
 
     def _deriv_coeffs(self) -> list[float]:
         """Taylor coefficients of f' (one order lower)."""
@@ -92,50 +99,60 @@ class Jet:
 
     @staticmethod
     def _mul_coeffs(a: Sequence[float], b: Sequence[float], n: int) -> list[float]:
-        return [sum(a[j] * b[k - j] for j in range(k + 1)) for k in range(n)]
+        out = []
+        for k in range(n):
+            acc = 0.0
+            for j in range(k + 1):
+                acc += a[j] * b[k - j]
+            out.append(acc)
+        return out
 
     @staticmethod
     def _div_coeffs(a: Sequence[float], b: Sequence[float], n: int) -> list[float]:
-        if b[0] == 0.0:
+        b0 = b[0]
+        if b0 == 0.0:
             raise ZeroDivisionError("jet division by a jet with zero value")
         c: list[float] = []
         for k in range(n):
-            c.append((a[k] - sum(b[j] * c[k - j] for j in range(1, k + 1))) / b[0])
+            acc = a[k]
+            for j in range(1, k + 1):
+                acc -= b[j] * c[k - j]
+            c.append(acc / b0)
         return c
 
     # -- arithmetic ---------------------------------------------------------------------
 
     def __add__(self, other: Jet | float) -> Jet:
         o = self._coerce(other)
-        return Jet([a + b for a, b in zip(self.c, o.c, strict=True)])
+        return Jet._raw([a + b for a, b in zip(self.c, o.c, strict=True)])
 
     __radd__ = __add__
 
     def __sub__(self, other: Jet | float) -> Jet:
         o = self._coerce(other)
-        return Jet([a - b for a, b in zip(self.c, o.c, strict=True)])
+        return Jet._raw([a - b for a, b in zip(self.c, o.c, strict=True)])
 
     def __rsub__(self, other: float) -> Jet:
         return self._coerce(other) - self
 
     def __neg__(self) -> Jet:
-        return Jet([-a for a in self.c])
+        return Jet._raw([-a for a in self.c])
 
     def __mul__(self, other: Jet | float) -> Jet:
         if not isinstance(other, Jet):
             s = float(other)
-            return Jet([a * s for a in self.c])
+            return Jet._raw([a * s for a in self.c])
         o = self._coerce(other)
-        return Jet(self._mul_coeffs(self.c, o.c, len(self.c)))
+        return Jet._raw(self._mul_coeffs(self.c, o.c, len(self.c)))
 
     __rmul__ = __mul__
 
     def __truediv__(self, other: Jet | float) -> Jet:
         if not isinstance(other, Jet):
             s = float(other)
-            return Jet([a / s for a in self.c])
+            return Jet._raw([a / s for a in self.c])
         o = self._coerce(other)
-        return Jet(self._div_coeffs(self.c, o.c, len(self.c)))
+        return Jet._raw(self._div_coeffs(self.c, o.c, len(self.c)))
 
     def __rtruediv__(self, other: float) -> Jet:
         return self._coerce(other) / self
