@@ -23,6 +23,27 @@ instant, the outputs are held until the next sample):
 8. Force limits per drive; the observers see the limited forces (anti-windup) and clamp
    their estimates.
 
+Bridge synchronisation (skew ≤ 5 mm with unequal drive friction and an eccentric trolley).
+The paper's sync PD alone leaves a static skew ``x_d = l_br² Δ/(2 K_p)`` for a constant
+difference Δ of the drive friction forces, and a transient skew whenever the trolley sits
+off-centre while the bridge accelerates (the trolley and load push on the bridge at
+``y_k``). Three additions remove both causes instead of raising K_p:
+
+* per-drive friction feedforward: each drive gets its own friction model at the desired
+  speed (``model_friction_bridge_right_*``, ``model_friction_bridge_left_*``);
+* yaw feedforward ``m_φ,FF = y_k (m_k ẍ_k,d + m_l ẍ_l,d)``, the torque that keeps an
+  eccentric trolley and load from yawing the bridge (derived from the bridge's skew
+  equation, :func:`.feedforward.yaw_torque_feedforward`);
+* a disturbance observer on the skew coordinate (momentum ``p_d`` of
+  :func:`.bridge.bridge_momenta`) that estimates half the friction difference the model
+  missed; it is added with opposite signs to the two drives. It acts like an integrator
+  on the skew torque, with anti-windup by the observer clamp.
+
+The sync PD (``sync_K_p``, ``sync_K_d``) then only handles what is left (noise, drive lag).
+In the reference scenario the true skew stays below 0.1 mm (``scripts/closed_loop_inprocess.py``);
+with the skew observer switched off it is ~10 mm with 2.5x friction on one drive
+(``tests/test_controller.py``).
+
 Sign conventions and frames are the interface contract's (``shared/interface.md``).
 Timing: in :meth:`CraneController.step` the inputs are those valid at ``t + h``; the
 result is applied from ``t + h`` on, without any internal delay.
@@ -268,9 +289,10 @@ class CraneController:
 
     # -- public API ---------------------------------------------------------------------
 
-    def initial_outputs(self, inputs: Mapping[str, float]) -> dict[str, float]:
-        """Outputs at the start time; (re)initialises observers and the mass estimate."""
-        ds = self._desired(0.0, inputs)
+    def initial_outputs(self, inputs: Mapping[str, float], t0: float = 0.0) -> dict[str, float]:
+        """Outputs at the start time ``t0`` (s, for messages); (re)initialises observers, the
+        mass estimate and the hoist integral from ``inputs``."""
+        ds = self._desired(t0, inputs)
         self.mass.reset(inputs["F_rope"], ds.a_load)
         p_c, p_d = self._momenta(inputs)
         self.obs_y.reset(self.m_k * inputs["v_trolley"])
@@ -278,7 +300,7 @@ class CraneController:
         self.obs_d.reset(p_d)
         self._since = 0.0
         self.hoist.v_int = 0.0
-        self._held = self._sample(0.0, 0.0, inputs, ds)
+        self._held = self._sample(t0, 0.0, inputs, ds)
         return dict(self._held)
 
     def step(self, t: float, h: float, inputs: Mapping[str, float]) -> dict[str, float]:
@@ -286,8 +308,7 @@ class CraneController:
         commands act from ``t + h`` until the next call. A new sample is computed once
         ``Ts`` has elapsed since the last one; otherwise the held outputs are returned."""
         if not self._held:
-            self.initial_outputs(inputs)
-            return dict(self._held)
+            return self.initial_outputs(inputs, t + h)
         self._since += h
         if self._since < self.p["Ts"] * (1.0 - 1e-9):
             return dict(self._held)

@@ -29,7 +29,7 @@ class CraneController(CraneSlave):
         return ControllerModel(**params)
 
     def _initial_outputs(self, inputs):
-        return self.model.initial_outputs(inputs)
+        return self.model.initial_outputs(inputs, self._time)
 
     def _step(self, t, h, inputs):
         return self.model.step(t, h, inputs)
