@@ -326,7 +326,7 @@ def run_libcosim(system: Any) -> tuple[float, float]:
         return time.perf_counter() - t0, time.process_time() - c0
 
 
-def sweep_throughput(config: Path, stop: float, n_variants: int = 4,
+def sweep_throughput(config: Path, stop: float, n_variants: int = 6,
                      fmu_dir: Path | None = None) -> dict[int, float]:
     """Variants per second of a small sweep (load masses) with 1 and 2 local workers."""
     from .sweep import load_sweep, run_sweep
@@ -443,10 +443,11 @@ def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bo
         say(f"  master overhead with trivial FMUs: {100 * tt['overhead_share']:.1f} %")
 
     if sweep:
-        sweep_stop = min(stop or 4.0, 4.0)
+        # Variants long enough that starting the worker processes (~1 s) is a small part.
+        sweep_stop = 8.0
         tp = sweep_throughput(config, sweep_stop, fmu_dir=fmu_dir)
         fig["sweep"] = tp
-        say(f"\nsweep throughput (4 variants, stop {sweep_stop:g} s, wall time): 1 worker "
+        say(f"\nsweep throughput (6 variants, stop {sweep_stop:g} s, wall time): 1 worker "
             f"{tp[1]:.3f} variants/s, 2 workers {tp[2]:.3f} variants/s, speed-up "
             f"{tp[2] / tp[1]:.2f}x (target >= 1.7x; {os.cpu_count()} CPUs, load average "
             f"{os.getloadavg()[0]:.1f})")
