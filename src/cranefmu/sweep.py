@@ -11,7 +11,8 @@ A sweep file (TOML) names a base scenario config and the values to vary::
 
     [set]                         # optional: fixed for every variant, any config override
     "plant.noise_seed" = 3        # (cranefmu.config.load_config): parameters, simulation
-    "fmus.drive_t.path" = "../fmus/Drive.fmu"   # keys, added FMUs, connections (paths are
+    step_timeout = 5.0            # keys (a doStep slower than 5 s fails its variant only),
+    "fmus.drive_t.path" = "../fmus/Drive.fmu"   # added FMUs, connections (paths are
     connections = [{from = "controller.F_trolley", to = "drive_t.F_ref"},   # relative to
                    {from = "drive_t.F", to = "plant.F_trolley"}]            # the base config)
 
