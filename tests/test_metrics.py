@@ -93,6 +93,15 @@ def test_skew_forces_and_run_figures() -> None:
     assert m["algorithm"] == "gauss-seidel" and m["order"] == ["traj", "plant", "controller"]
 
 
+def test_a_true_skew_output_is_preferred_over_measured_positions() -> None:
+    r = synthetic()
+    assert compute_metrics(r)["max_skew_source"].endswith("(measured)")
+    true = 0.001 * np.cos(T)
+    r2 = Results(T, [*r.columns, "plant.skew_true"], np.column_stack([r.data, true]), r.meta)
+    m = compute_metrics(r2)
+    assert m["max_skew"] == pytest.approx(0.001) and m["max_skew_source"] == "skew_true"
+
+
 def test_metrics_without_their_variables_are_left_out() -> None:
     r = synthetic()
     keep = ["traj.x_ref", "plant.phi_x"]

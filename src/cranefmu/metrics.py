@@ -14,8 +14,10 @@ whose variables were not recorded is left out. With ``e(t) = p_load(t) − p_ref
 * ``residual_sway_deg``: largest angle of the rope from the vertical over the steady
   window, ``acos(cos phi_x cos phi_y)`` (evaluated with atan2), in degrees (from the
   plant's measured angles).
-* ``max_skew = max_t |x_bridge_left − x_bridge_right|`` (m; the controller's ``skew``
-  output when the plant positions are absent).
+* ``max_skew = max_t |x_bridge_left − x_bridge_right|`` (m), from a true-skew output
+  ``skew_true`` when an FMU provides one, else from the plant's measured drive positions
+  (which carry the sensor noise: with 0.1 mm position noise that alone reaches ~0.6 mm),
+  else the controller's ``skew``; ``max_skew_source`` names the source.
 * ``peak_force.<inst>.<var>``: ``max_t |F|`` of every force output recorded (controller
   commands ``F_trolley``, ``F_bridge_right``, ``F_bridge_left`` and drive outputs ``F``), N.
 * ``wall_time_s`` (s) and ``real_time_factor`` = simulated time / wall time, plus the
@@ -55,6 +57,18 @@ def _settle_time(settings: Any) -> float:
 def _col(results: Results, var: str) -> np.ndarray | None:
     name = results.column_of(var)
     return None if name is None else results[name]
+
+
+def bridge_skew(results: Results) -> tuple[np.ndarray | None, str]:
+    """Bridge skew (m) and where it came from: a true-skew output when the plant has one,
+    else the measured drive positions (these include the sensor noise)."""
+    true = _col(results, "skew_true")
+    if true is not None:
+        return true, "skew_true"
+    xr, xl = _col(results, "x_bridge_right"), _col(results, "x_bridge_left")
+    if xr is not None and xl is not None:
+        return xl - xr, "x_bridge_left - x_bridge_right (measured)"
+    return _col(results, "skew"), "skew"
 
 
 def motion_end_time(results: Results) -> float | None:
@@ -120,10 +134,10 @@ def compute_metrics(results: Results, settings: Any = None) -> dict[str, Any]:
         horiz = np.hypot(np.sin(px) * np.cos(py), np.sin(py))
         ang = np.arctan2(horiz, np.cos(px) * np.cos(py))
         out["residual_sway_deg"] = float(np.degrees(ang.max()))
-    xr, xl = _col(results, "x_bridge_right"), _col(results, "x_bridge_left")
-    skew = xl - xr if xr is not None and xl is not None else _col(results, "skew")
+    skew, source = bridge_skew(results)
     if skew is not None and len(skew):
         out["max_skew"] = float(np.abs(skew).max())
+        out["max_skew_source"] = source
     for col in results.columns:
         inst, _, var = col.partition(".")
         if var in FORCE_OUTPUTS or var == "F":

@@ -15,7 +15,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .metrics import motion_end_time
+from .metrics import bridge_skew, motion_end_time
 from .results import Results
 
 _PARTS = (("u_pbc", "feedback (PBC)"), ("u_id", "inverse dynamics"),
@@ -150,8 +150,7 @@ def make_plots(results: Results, out_dir: Path | str, settle_time: float | None 
         written.append(_save(fig, out / "forces.png"))
 
     l_rope = _col(results, "l_rope")
-    xr, xl = _col(results, "x_bridge_right"), _col(results, "x_bridge_left")
-    skew = xl - xr if xr is not None and xl is not None else _col(results, "skew")
+    skew, skew_source = bridge_skew(results)
     if l_rope is not None or skew is not None:
         fig, axes = _figure(2, "Rope length and bridge skew")
         if l_rope is not None:
@@ -161,7 +160,7 @@ def make_plots(results: Results, out_dir: Path | str, settle_time: float | None 
                              "at rest)")
         _finish(axes[0], None, "rope length [m]")
         if skew is not None:
-            axes[1].plot(t, skew * 1e3, color="C1", label="x_bridge_left − x_bridge_right")
+            axes[1].plot(t, skew * 1e3, color="C1", lw=0.8, label=skew_source)
         _finish(axes[1], "time [s]", "skew [mm]")
         written.append(_save(fig, out / "rope_skew.png"))
     return written
