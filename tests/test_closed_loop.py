@@ -68,10 +68,13 @@ def _metrics(r: dict[str, np.ndarray], t_settled: float) -> dict[str, float]:
 
 
 def _check(m: dict[str, float]) -> None:
+    # The project's targets (skew from the MEASURED drive positions, i.e. with 0.1 mm noise).
     assert m["max_error"] <= 0.02, m
     assert m["steady_state_error"] <= 1e-3, m
     assert m["residual_sway_deg"] <= 0.1, m
     assert m["max_skew"] <= 5e-3, m
+    # Regression guard: measured max errors are 0.2-0.4 mm; ten times that is a defect.
+    assert m["max_error"] <= 4e-3, m
 
 
 def test_reference_scenario_accuracy(fmu_paths: dict[str, Path]) -> None:
