@@ -336,3 +336,28 @@ def test_instances_are_freed_after_a_failure(step_fmu, drive_fmu):
         simulate_system(s)
     r = simulate_system(chain(step_fmu, drive_fmu, "gauss-seidel", stop=0.01))
     assert r.meta["status"] == "ok"
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_timing_in_the_crane_loop(fmu_paths, algorithm):
+    """What each FMU reads, recorded from its own inputs: in Gauss-Seidel the controller
+    reads the plant measurement and the reference of the same instant; in Jacobi those of
+    one step earlier. The plant applies the command computed one step before either way."""
+    from cranefmu.config import load_config
+
+    fmu_dir = fmu_paths["CranePlant"].parent
+    sc = load_config(Path(__file__).resolve().parents[1] / "sim_configs" / "reference_xyz.toml",
+                     {"stop": 2.0, "simulation.algorithm": algorithm,
+                      "simulation.record": ["plant.y_trolley", "controller.y_trolley",
+                                            "trajectory.x_ref_d2", "controller.x_ref_d2",
+                                            "controller.F_trolley", "plant.F_trolley"]},
+                     fmu_dir=fmu_dir)
+    r = simulate_system(sc.system)
+    assert r.meta["order"] == ["trajectory", "plant", "controller"]
+    lag = 0 if algorithm == "gauss-seidel" else 1
+    n = len(r)
+    for src, dst in (("plant.y_trolley", "controller.y_trolley"),
+                     ("trajectory.x_ref_d2", "controller.x_ref_d2")):
+        np.testing.assert_array_equal(r[dst][1 + lag:], r[src][1:n - lag])
+    np.testing.assert_array_equal(r["plant.F_trolley"][2:], r["controller.F_trolley"][1:-1])
+    assert np.ptp(r["plant.y_trolley"]) > 0 and np.ptp(r["trajectory.x_ref_d2"]) > 0
