@@ -206,3 +206,21 @@ def test_relative_paths_start_at_the_config_file(tmp_path, fmu_dir) -> None:
     sc = load_config(p)
     assert sc.system.fmus[0].path == (tmp_path / "Drive.fmu").resolve()
     assert math.isclose(sc.system.step, 1e-3)
+
+
+def test_fmu_without_a_binary_for_this_machine_is_refused(tmp_path, fmu_dir) -> None:
+    import zipfile
+
+    import fmpy
+
+    src = zipfile.ZipFile(fmu_dir / "Drive.fmu")
+    bad = tmp_path / "Drive.fmu"
+    with zipfile.ZipFile(bad, "w") as z:
+        for item in src.infolist():
+            if not item.filename.startswith(f"binaries/{fmpy.platform}/"):
+                z.writestr(item, src.read(item.filename))
+    p = tmp_path / "s.toml"
+    p.write_text('[fmus.d]\npath = "Drive.fmu"\n')
+    with pytest.raises(ConfigError) as e:
+        load_config(p)
+    assert e.value.key == "fmus.d.path" and fmpy.platform in str(e.value)

@@ -266,6 +266,19 @@ def _check_own_parameters(chk: _Checker, inst: str, md: Any,
 # -- loading ----------------------------------------------------------------------------------
 
 
+def _check_platform(chk: _Checker, key: str, path: Path) -> None:
+    """Refuse an FMU without a binary for this machine (it could not be instantiated)."""
+    import fmpy
+
+    try:
+        platforms = fmpy.supported_platforms(str(path))
+    except Exception:  # noqa: BLE001 - unreadable archives are reported by the reader
+        return
+    if platforms and fmpy.platform not in platforms:
+        raise chk.fail(key, f"{path.name} has binaries for {', '.join(platforms)} only; this "
+                       f"machine needs {fmpy.platform}")
+
+
 def _resolve_fmu_path(raw: str, base: Path, fmu_dir: Path | None) -> Path:
     p = Path(raw)
     if fmu_dir is not None and p.parent.name == "fmus":
@@ -338,6 +351,7 @@ def parse_config(tree: Mapping[str, Any], file: Path | str, *,
             md = read_model_description(path)
         except SystemDefinitionError as exc:
             raise chk.fail(f"{key}.path", str(exc)) from None
+        _check_platform(chk, f"{key}.path", path)
         params = chk.table(f"{key}.parameters", entry.get("parameters", {}))
         variables = {v.name: v for v in md.modelVariables}
         clean: dict[str, float | int | bool | str] = {}
