@@ -67,11 +67,12 @@ class Results:
         """Write ``time`` and every column as CSV (``repr`` precision: round-trips float64)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
+        table = np.column_stack([self.time, self.data]) if len(self.time) else \
+            np.empty((0, 1 + len(self.columns)))
         with path.open("w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(["time", *self.columns])
-            for t, row in zip(self.time, self.data, strict=True):
-                w.writerow([repr(float(t)), *(repr(float(v)) for v in row)])
+            csv.writer(f).writerow(["time", *self.columns])
+            # repr of a Python float is the shortest text that reads back bit-exact.
+            f.writelines(",".join(map(repr, row)) + "\n" for row in table.tolist())
         return path
 
     def save(self, path: Path | str) -> Path:
