@@ -129,17 +129,37 @@ def make_plots(results: Results, out_dir: Path | str, settle_time: float | None 
             force_axes.append((a, cols, parts))
     drives = [c for c in results.columns if c.endswith(".F")]
     if force_axes or drives:
-        rows = len(force_axes) + (1 if drives else 0)
+        # The paper's u_pbc (eq. 22-23, with sin of the measured angle) and its feedforward
+        # u_ff cancel on the trajectory and can be tens of kN each; drawn on the same axes
+        # as the drive forces they hide them. So each axis gets two panels: the applied
+        # forces with the parts that add up to them (net feedback u_pbc + u_ff), and
+        # u_pbc / u_ff on their own.
+        colors = {"u_pbc": "C2", "u_id": "C3", "u_ffc": "C4", "u_ff": "C5", "u_dc": "C6",
+                  "net": "C8"}
+        rows = 2 * len(force_axes) + (1 if drives else 0)
         fig, axes = _figure(rows, "Drive forces and controller parts")
-        for ax, (a, cols, parts) in zip(axes, force_axes, strict=False):
-            for f, v in cols.items():
+        for i, (a, cols, parts) in enumerate(force_axes):
+            ax, ax_pbc = axes[2 * i], axes[2 * i + 1]
+            for k, (f, v) in enumerate(cols.items()):
                 if v is not None:
-                    ax.plot(t, v * 1e-3, lw=1.6, label=f)
-            for (p, desc), v in zip(_PARTS, parts.values(), strict=True):
-                if v is not None:
-                    ax.plot(t, v * 1e-3, lw=0.9, label=f"{p}_{a}: {desc}")
-            ax.set_title(f"{'bridge (x)' if a == 'x' else 'trolley (y)'}")
+                    ax.plot(t, v * 1e-3, lw=1.8, color=f"C{k}", label=f)
+            for p, desc in _PARTS:
+                v = parts[p]
+                if v is not None and p not in ("u_pbc", "u_ff"):
+                    ax.plot(t, v * 1e-3, lw=0.9, color=colors[p], label=f"{p}_{a}: {desc}")
+            if parts["u_pbc"] is not None and parts["u_ff"] is not None:
+                ax.plot(t, (parts["u_pbc"] + parts["u_ff"]) * 1e-3, lw=0.9,
+                        color=colors["net"], label=f"u_pbc_{a} + u_ff_{a}: net feedback")
+            name = "bridge (x)" if a == "x" else "trolley (y)"
+            ax.set_title(f"{name}: applied forces and their parts")
             _finish(ax, None, "force [kN]")
+            for p, desc in _PARTS:
+                v = parts[p]
+                if v is not None and p in ("u_pbc", "u_ff"):
+                    ax_pbc.plot(t, v * 1e-3, lw=0.9, color=colors[p], label=f"{p}_{a}: {desc}")
+            ax_pbc.set_title(f"{name}: IDA-PBC law and its feedforward (cancel on the "
+                             "trajectory)")
+            _finish(ax_pbc, None, "force [kN]")
         if drives:
             ax = axes[-1]
             for c in drives:
