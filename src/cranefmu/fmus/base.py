@@ -148,6 +148,7 @@ class CraneSlave(Fmi2Slave):
         self._initialized = False
         self._dirty = True
         self._failed_at: float | None = None
+        self._terminated = False
         self.model: Any = None
         self._time = 0.0
         for p in self.PARAMS:
@@ -293,9 +294,18 @@ class CraneSlave(Fmi2Slave):
             raise
         self._initialized = True
 
+    def terminate(self) -> None:
+        # FMI 2.0 (state machine, 4.2.4): after fmi2Terminate only fmi2Reset and
+        # fmi2FreeInstance; fmi2Reset re-creates the Python object, clearing the flag.
+        self._terminated = True
+
     def do_step(self, current_time: float, step_size: float) -> bool:
         if not self._initialized:
             self.log("doStep called before exitInitializationMode", Fmi2Status.error)
+            return False
+        if self._terminated:
+            self.log("doStep called after fmi2Terminate; reset or free the instance",
+                     Fmi2Status.error)
             return False
         if self._failed_at is not None:
             self.log(f"doStep after an error at t = {self._failed_at:.6g} s; "
