@@ -69,7 +69,7 @@ from .feedforward import (
 )
 from .hoist import HoistController
 from .observer import DisturbanceObserver, LoadMassEstimator
-from .pbc import AxisModel, check_design_conditions, u_pbc
+from .pbc import AxisModel, PbcLaw, check_design_conditions, design_conditions_hold
 from .scheduling import CONTROL_DESIGN_PARAMS, GainSchedule
 
 _MODEL_PARAMS: tuple[ParamSpec, ...] = (
@@ -263,6 +263,8 @@ class CraneController:
                 f"CraneController x-axis (bridge + trolley): {exc}{used}") from None
         self._fric = {d: self._friction_params(p, d)
                       for d in ("trolley", "bridge_right", "bridge_left")}
+        # Positional argument tuples of friction_force per drive (the per-sample calls).
+        self._fric_args = {d: tuple(f.values()) for d, f in self._fric.items()}
         self.obs_y = DisturbanceObserver(p["observer_pole_y"], p["observer_limit_y"])
         self.obs_c = DisturbanceObserver(p["observer_pole_x"], p["observer_limit_x"])
         self.obs_d = DisturbanceObserver(p["observer_pole_skew"], p["observer_limit_skew"])
@@ -285,7 +287,7 @@ class CraneController:
 
     def friction_model(self, drive: str, v: float) -> float:
         """The controller's friction model of ``drive`` at velocity ``v`` (m/s), in N."""
-        return friction_force(v, **self._fric[drive])
+        return friction_force(v, *self._fric_args[drive])
 
     # -- public API ---------------------------------------------------------------------
 
@@ -300,7 +302,7 @@ class CraneController:
         self.obs_d.reset(p_d)
         self._since = 0.0
         self.hoist.v_int = 0.0
-        self._held = self._sample(t0, 0.0, inputs, ds)
+        self._held = self._sample(t0, 0.0, inputs, ds, self._rope_terms(inputs))
         return dict(self._held)
 
     def step(self, t: float, h: float, inputs: Mapping[str, float]) -> dict[str, float]:
@@ -316,8 +318,9 @@ class CraneController:
         tau = t + h
         ds = self._desired(tau, inputs)
         self.mass.update(dt, inputs["F_rope"], ds.a_load)
-        self._update_observers(dt, inputs)
-        self._held = self._sample(tau, dt, inputs, ds)
+        rope = self._rope_terms(inputs)
+        self._update_observers(dt, inputs, rope)
+        self._held = self._sample(tau, dt, inputs, ds, rope)
         return dict(self._held)
 
     def get_state(self) -> dict[str, Any]:
@@ -356,8 +359,9 @@ class CraneController:
         q_d = t_x * y / self.l_b + bridge.skew_coupling_force(self.m_k, v_xk, v_y, self.l_b)
         return F * math.sin(py), t_x, q_d
 
-    def _update_observers(self, dt: float, m: Mapping[str, float]) -> None:
-        t_y, t_x, q_d = self._rope_terms(m)
+    def _update_observers(self, dt: float, m: Mapping[str, float],
+                          rope: tuple[float, float, float]) -> None:
+        t_y, t_x, q_d = rope  # _rope_terms(m)
         last = self._last
         # Mean generalised forces over the step: forces held, rope terms trapezoidal.
         u_y = last["F_y"] - last["ffc_y"] + 0.5 * (last["T_y"] + t_y)
@@ -401,8 +405,8 @@ class CraneController:
                     f"allowed [{lo:g}, {hi:g}] m")
         return ds
 
-    def _sample(self, t: float, dt: float, m: Mapping[str, float],
-                ds: DesiredState) -> dict[str, float]:
+    def _sample(self, t: float, dt: float, m: Mapping[str, float], ds: DesiredState,
+                rope: tuple[float, float, float]) -> dict[str, float]:
         p = self.p
         m_l = self.mass.m_hat
         l_s = min(p["l_rope_max"], max(p["l_rope_min"], m["l_rope"]))
@@ -410,14 +414,18 @@ class CraneController:
         g_x = self.sched_x.gains(m_l, l_s)
         mod_y = AxisModel(self.m_k, m_l, l_s, self.g)
         mod_x = AxisModel(self.m_b + self.m_k, m_l, l_s, self.g)
-        where = f"operating point in use at t = {t:.6g} s"
-        check_design_conditions(mod_y, g_y, where=f"y-axis, {where}")
-        check_design_conditions(mod_x, g_x, where=f"x-axis, {where}")
+        # The message is only formatted when a condition fails (this runs every sample).
+        for axis, mod, gains in (("y", mod_y, g_y), ("x", mod_x, g_x)):
+            if not design_conditions_hold(mod, gains):
+                check_design_conditions(
+                    mod, gains, where=f"{axis}-axis, operating point in use at t = {t:.6g} s")
+        law_y = PbcLaw(mod_y, g_y)
+        law_x = PbcLaw(mod_x, g_x)
 
         # y-axis (trolley).
         y, v_y = m["y_trolley"], m["v_trolley"]
-        upbc_y = u_pbc(mod_y, g_y, y, m["phi_y"], v_y, m["omega_y"], ds.y_k.d0, ds.phi_y.d0)
-        uff_y = u_ff(mod_y, g_y, ds.y_k, ds.phi_y)
+        upbc_y = law_y.u(y, m["phi_y"], v_y, m["omega_y"], ds.y_k.d0, ds.phi_y.d0)
+        uff_y = u_ff(mod_y, g_y, ds.y_k, ds.phi_y, law=law_y)
         uid_y = inverse_dynamics_y(self.m_k, m_l, ds.y_k.d2, ds.a_load[1])
         uffc_y = self.friction_model("trolley", ds.y_k.d1)
         udc_y = self.obs_y.d_hat
@@ -428,8 +436,8 @@ class CraneController:
         vr, vl = m["v_bridge_right"], m["v_bridge_left"]
         x_k = bridge.trolley_x(xr, xl, y, self.l_b)
         v_xk = bridge.trolley_x_rate(xr, xl, vr, vl, y, v_y, self.l_b)
-        upbc_x = u_pbc(mod_x, g_x, x_k, m["phi_x"], v_xk, m["omega_x"], ds.x_k.d0, ds.phi_x.d0)
-        uff_x = u_ff(mod_x, g_x, ds.x_k, ds.phi_x)
+        upbc_x = law_x.u(x_k, m["phi_x"], v_xk, m["omega_x"], ds.x_k.d0, ds.phi_x.d0)
+        uff_x = u_ff(mod_x, g_x, ds.x_k, ds.phi_x, law=law_x)
         uid_x = inverse_dynamics_x(self.m_b, self.m_k, m_l, ds.x_k.d2, ds.a_load[0])
         ffc_r = self.friction_model("bridge_right", ds.x_k.d1)
         ffc_l = self.friction_model("bridge_left", ds.x_k.d1)
@@ -446,7 +454,7 @@ class CraneController:
         # Hoist along the exact desired rope length.
         v_h = self.hoist.command(dt, ds.l.d0, ds.l.d1, ds.l.d2, m["l_rope"])
 
-        t_y, t_x, q_d = self._rope_terms(m)
+        t_y, t_x, q_d = rope
         self._last = {"F_y": F_y, "F_r": F_r, "F_l": F_l, "ffc_y": uffc_y, "ffc_r": ffc_r,
                       "ffc_l": ffc_l, "T_y": t_y, "T_x": t_x, "Q_d": q_d}
         out = {
@@ -459,6 +467,10 @@ class CraneController:
             "x_trolley_d": ds.x_k.d0, "y_trolley_d": ds.y_k.d0, "l_rope_d": ds.l.d0,
             "phi_x_d": ds.phi_x.d0, "phi_y_d": ds.phi_y.d0,
         }
+        # One finite sum means every term is finite (NaN/inf propagate); the loop only
+        # runs to name the culprit.
+        if math.isfinite(sum(out.values())):
+            return out
         for name, v in out.items():
             if not math.isfinite(v):
                 raise InputError(f"controller output '{name}' = {v!r} at t = {t:.6g} s is not "

@@ -16,20 +16,20 @@ force on the load is along the rope and Newton's law for the load,
     φ_y = asin(−ÿ_l / N)          φ_x = atan(−ẍ_l / (z̈_l + g))
 
 (angles as in the interface contract: ``x_l = x_k + l sinφ_x cosφ_y``, ``y_l = y_k + l sinφ_y``,
-``z_l = −l cosφ_x cosφ_y``). Rates and accelerations of these follow from jet arithmetic
-(:mod:`.jets`); they need the load derivatives up to order four, which is why the planner
+``z_l = −l cosφ_x cosφ_y``). Rates and accelerations of these follow from the chain and quotient
+rules to second order (the order-2 case of the jet arithmetic of :mod:`.jets`, written out
+on floats); they need the load derivatives up to order four, which is why the planner
 delivers them. The linearised, constant-rope form is the paper's eq. (24) (with the typo
 ``ẍ → ÿ`` corrected, paper-notes).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from . import jets
-from .jets import Jet
-from .pbc import AxisModel, PbcGains, u_pbc
+from .pbc import AxisModel, PbcGains, PbcLaw
 
 
 @dataclass(frozen=True)
@@ -62,9 +62,48 @@ class DesiredState:
     a_load: tuple[float, float, float]
 
 
-def _axis(j: Jet) -> AxisTrajectory:
-    d = j.derivatives(2)
-    return AxisTrajectory(d[0], d[1], d[2])
+# Order-2 derivative rules on triples ``(f, f', f'')`` of floats (value, rate, acceleration).
+# Plain float arithmetic: about ten times cheaper than Jet objects (profiled), and this runs
+# at every controller sample. ``tests/test_fast_paths.py`` checks them against :mod:`.jets`.
+_D2 = tuple[float, float, float]
+
+
+def _mul(a: _D2, b: _D2) -> _D2:
+    """Leibniz rule: ``(ab)' = a'b + ab'``, ``(ab)'' = a''b + 2a'b' + ab''``."""
+    return (a[0] * b[0], a[1] * b[0] + a[0] * b[1],
+            a[2] * b[0] + 2.0 * a[1] * b[1] + a[0] * b[2])
+
+
+def _div(a: _D2, b: _D2) -> _D2:
+    """``q = a/b`` from ``a = q b``: ``q' = (a' − q b')/b``, ``q'' = (a'' − 2q'b' − q b'')/b``."""
+    q0 = a[0] / b[0]
+    q1 = (a[1] - q0 * b[1]) / b[0]
+    return (q0, q1, (a[2] - 2.0 * q1 * b[1] - q0 * b[2]) / b[0])
+
+
+def _sqrt(a: _D2) -> _D2:
+    """``s = √a`` from ``a = s²``: ``s' = a'/(2s)``, ``s'' = (a'' − 2s'²)/(2s)``; needs a > 0."""
+    s0 = math.sqrt(a[0])
+    s1 = a[1] / (2.0 * s0)
+    return (s0, s1, (a[2] - 2.0 * s1 * s1) / (2.0 * s0))
+
+
+def _asin(u: _D2) -> _D2:
+    """``θ = asin u``: ``θ' = u'/w``, ``θ'' = (u'' − θ'w')/w`` with ``w = √(1 − u²)``,
+    ``w' = −u u'/w``; needs |u| < 1."""
+    if not -1.0 < u[0] < 1.0:
+        raise ValueError(f"asin of {u[0]!r} outside (-1, 1)")
+    w0 = math.sqrt(1.0 - u[0] * u[0])
+    t1 = u[1] / w0
+    return (math.asin(u[0]), t1, (u[2] + t1 * u[0] * u[1] / w0) / w0)
+
+
+def _atan(u: _D2) -> _D2:
+    """``θ = atan u``: ``θ' = u'/d``, ``θ'' = (u'' − θ'd')/d`` with ``d = 1 + u²``,
+    ``d' = 2u u'``."""
+    d0 = 1.0 + u[0] * u[0]
+    t1 = u[1] / d0
+    return (math.atan(u[0]), t1, (u[2] - t1 * 2.0 * u[0] * u[1]) / d0)
 
 
 def state_transformation(ref: Mapping[str, float], g: float = 9.81) -> DesiredState:
@@ -83,31 +122,35 @@ def state_transformation(ref: Mapping[str, float], g: float = 9.81) -> DesiredSt
         ValueError: the load is not below the trolley (z_ref ≥ 0) or the load accelerates
             downwards at g or more (z̈ + g ≤ 0), where the rope would go slack.
     """
-    # Only value, rate and acceleration of the results are used, so jets of order 2 suffice:
+    # Only value, rate and acceleration of the results are used, so order-2 rules suffice:
     # positions enter with their first two derivatives, accelerations with theirs (the
     # load derivatives of order 3 and 4); every result is then exact up to its second
     # derivative (this is where the planner's fourth derivative is needed).
-    x = Jet.from_derivatives([ref["x_ref"], ref["x_ref_d1"], ref["x_ref_d2"]], order=2)
-    y = Jet.from_derivatives([ref["y_ref"], ref["y_ref_d1"], ref["y_ref_d2"]], order=2)
-    z = Jet.from_derivatives([ref["z_ref"], ref["z_ref_d1"], ref["z_ref_d2"]], order=2)
-    if not z.c[0] < 0.0:
-        raise ValueError(f"z_ref = {z.c[0]!r} m: the load must hang below the trolley (z < 0)")
-    ax = Jet.from_derivatives([ref["x_ref_d2"], ref["x_ref_d3"], ref["x_ref_d4"]], order=2)
-    ay = Jet.from_derivatives([ref["y_ref_d2"], ref["y_ref_d3"], ref["y_ref_d4"]], order=2)
-    azg = Jet.from_derivatives([ref["z_ref_d2"] + g, ref["z_ref_d3"], ref["z_ref_d4"]],
-                               order=2)
-    if not azg.c[0] > 0.0:
+    x = (ref["x_ref"], ref["x_ref_d1"], ref["x_ref_d2"])
+    y = (ref["y_ref"], ref["y_ref_d1"], ref["y_ref_d2"])
+    if not ref["z_ref"] < 0.0:
+        raise ValueError(f"z_ref = {ref['z_ref']!r} m: the load must hang below the trolley "
+                         "(z < 0)")
+    ax = (ref["x_ref_d2"], ref["x_ref_d3"], ref["x_ref_d4"])
+    ay = (ref["y_ref_d2"], ref["y_ref_d3"], ref["y_ref_d4"])
+    azg = (ref["z_ref_d2"] + g, ref["z_ref_d3"], ref["z_ref_d4"])
+    if not azg[0] > 0.0:
         raise ValueError(f"z_ref_d2 = {ref['z_ref_d2']!r} m/s²: the load would fall faster "
                          f"than g = {g} m/s² and the rope go slack")
-    depth = -z
-    norm = jets.sqrt(ax * ax + ay * ay + azg * azg)
-    x_k = x + depth * ax / azg
-    y_k = y + depth * ay / azg
-    rope = depth * norm / azg
-    phi_y = jets.asin(-ay / norm)
-    phi_x = jets.atan(-ax / azg)
-    return DesiredState(_axis(x_k), _axis(y_k), _axis(rope), _axis(phi_x), _axis(phi_y),
-                        (ref["x_ref_d2"], ref["y_ref_d2"], ref["z_ref_d2"]))
+    depth = (-ref["z_ref"], -ref["z_ref_d1"], -ref["z_ref_d2"])
+    sq = _mul(ax, ax), _mul(ay, ay), _mul(azg, azg)
+    norm = _sqrt((sq[0][0] + sq[1][0] + sq[2][0], sq[0][1] + sq[1][1] + sq[2][1],
+                  sq[0][2] + sq[1][2] + sq[2][2]))
+    lead_x = _div(_mul(depth, ax), azg)  # trolley ahead of the load: (−z) ẍ/(z̈ + g)
+    lead_y = _div(_mul(depth, ay), azg)
+    rope = _div(_mul(depth, norm), azg)
+    phi_y = _asin(_div((-ay[0], -ay[1], -ay[2]), norm))
+    phi_x = _atan(_div((-ax[0], -ax[1], -ax[2]), azg))
+    return DesiredState(
+        AxisTrajectory(x[0] + lead_x[0], x[1] + lead_x[1], x[2] + lead_x[2]),
+        AxisTrajectory(y[0] + lead_y[0], y[1] + lead_y[1], y[2] + lead_y[2]),
+        AxisTrajectory(*rope), AxisTrajectory(*phi_x), AxisTrajectory(*phi_y),
+        (ref["x_ref_d2"], ref["y_ref_d2"], ref["z_ref_d2"]))
 
 
 def state_transformation_linear(y_l: float, y_l_d1: float, y_l_d2: float, y_l_d3: float,
@@ -199,7 +242,8 @@ __all__ = [
 ]
 
 
-def u_ff(model: AxisModel, gains: PbcGains, q1d: AxisTrajectory, q2d: AxisTrajectory) -> float:
+def u_ff(model: AxisModel, gains: PbcGains, q1d: AxisTrajectory, q2d: AxisTrajectory,
+         law: PbcLaw | None = None) -> float:
     """PBC feedforward u_FF (N): minus the IDA-PBC law (eqs. 22, 23) on the desired trajectory.
 
     ``u_FF = −u_PBC(q_d, q̇_d; q_d)``, so ``u_PBC + u_FF`` vanishes when the plant follows the
@@ -212,5 +256,8 @@ def u_ff(model: AxisModel, gains: PbcGains, q1d: AxisTrajectory, q2d: AxisTrajec
         gains: IDA-PBC design parameters at that point.
         q1d: desired trolley/bridge position trajectory (m, m/s, m/s²).
         q2d: desired rope angle trajectory (rad, rad/s, rad/s²).
+        law: ``PbcLaw(model, gains)`` if the caller has it already (saves its evaluation).
     """
-    return -u_pbc(model, gains, q1d.d0, q2d.d0, q1d.d1, q2d.d1, q1d.d0, q2d.d0)
+    if law is None:
+        law = PbcLaw(model, gains)
+    return -law.u(q1d.d0, q2d.d0, q1d.d1, q2d.d1, q1d.d0, q2d.d0)

@@ -156,6 +156,17 @@ def design_quantities(model: AxisModel, gains: PbcGains) -> dict[str, float]:
     }
 
 
+def design_conditions_hold(model: AxisModel, gains: PbcGains) -> bool:
+    """True if every condition of :func:`check_design_conditions` holds (same tests, no
+    message: the controller checks its operating point at every sample)."""
+    a1, a2, a3, K, Kd = gains.a1, gains.a2, gains.a3, gains.K, gains.Kd
+    m_l, l_s = model.m_l, model.l_s
+    # A sum of finite numbers can only overflow to inf, never turn a NaN or inf finite.
+    return (math.isfinite(a1 + a2 + a3 + K + Kd) and K > 0.0 and Kd > 0.0 and a1 > 0.0
+            and a1 * a3 > a2 * a2 and a3 * (m_l + model.m_k) > a2 * m_l * l_s
+            and a3 > a2 * l_s)
+
+
 def check_design_conditions(model: AxisModel, gains: PbcGains, where: str = "") -> None:
     """Raise unless every IDA-PBC design condition of the paper (sec. 4) holds.
 
@@ -171,6 +182,8 @@ def check_design_conditions(model: AxisModel, gains: PbcGains, where: str = "") 
     Raises:
         DesignConditionError: Names the condition, both sides' values and the operating point.
     """
+    if design_conditions_hold(model, gains):
+        return
     a1, a2, a3, K, Kd = gains.a1, gains.a2, gains.a3, gains.K, gains.Kd
     m_k, m_l, l_s = model.m_k, model.m_l, model.l_s
     point = (f"at m_k = {_fmt(m_k)} kg, m_l = {_fmt(m_l)} kg, l_s = {_fmt(l_s)} m"
@@ -198,6 +211,49 @@ def check_design_conditions(model: AxisModel, gains: PbcGains, where: str = "") 
             )
 
 
+class PbcLaw:
+    """The IDA-PBC law (eqs. 22, 23) at one operating point, with the quantities of
+    :func:`design_quantities` evaluated once (the controller evaluates the law twice per
+    sample and axis: feedback and feedforward ``u_FF``).
+
+    Args:
+        model: Operating point.
+        gains: Design parameters.
+
+    Raises:
+        DesignConditionError: As :func:`design_quantities`.
+    """
+
+    __slots__ = ("K", "Kd", "a2", "a3", "det_md", "gamma", "r1", "r2", "P", "m0", "ml_l",
+                 "ml_l2")
+
+    def __init__(self, model: AxisModel, gains: PbcGains) -> None:
+        d = design_quantities(model, gains)
+        self.K, self.Kd, self.a2, self.a3 = gains.K, gains.Kd, gains.a2, gains.a3
+        self.det_md, self.gamma, self.r1, self.r2, self.P = (
+            d["det_Md"], d["gamma"], d["r1"], d["r2"], d["P"])
+        self.m0 = model.m_l + model.m_k
+        self.ml_l = model.m_l * model.l_s
+        self.ml_l2 = self.ml_l * model.l_s
+
+    def u_ev(self, q1: float, q2: float, q1d: float, q2d: float) -> float:
+        """Energy-shaping force [N], eq. (22); see :func:`u_ev`."""
+        s = (q2 - q2d) + self.gamma * (q1 - q1d)
+        return -self.K * self.gamma * s * self.r1 - self.r2 * (self.K * s
+                                                              - self.P * math.sin(q2))
+
+    def u_di(self, dq1: float, dq2: float) -> float:
+        """Damping-injection force [N], eq. (23); see :func:`u_di`."""
+        p1 = self.m0 * dq1 + self.ml_l * dq2
+        p2 = self.ml_l * dq1 + self.ml_l2 * dq2
+        return -self.Kd * (p1 * self.a3 - p2 * self.a2) / self.det_md
+
+    def u(self, q1: float, q2: float, dq1: float, dq2: float, q1d: float,
+          q2d: float) -> float:
+        """IDA-PBC force ``u_ev + u_di`` [N]; arguments as :func:`u_pbc`."""
+        return self.u_ev(q1, q2, q1d, q2d) + self.u_di(dq1, dq2)
+
+
 def u_ev(model: AxisModel, gains: PbcGains, q1: float, q2: float, q1d: float,
          q2d: float) -> float:
     """Energy-shaping force, eq. (22) as printed [N].
@@ -211,10 +267,7 @@ def u_ev(model: AxisModel, gains: PbcGains, q1: float, q2: float, q1d: float,
         q1: Trolley/bridge position [m]. q2: Rope angle [rad] (its sine enters, not the error's).
         q1d: Desired trolley/bridge position [m]. q2d: Desired rope angle [rad].
     """
-    d = design_quantities(model, gains)
-    gamma, r1, r2 = d["gamma"], d["r1"], d["r2"]
-    s = (q2 - q2d) + gamma * (q1 - q1d)
-    return -gains.K * gamma * s * r1 - r2 * (gains.K * s - d["P"] * math.sin(q2))
+    return PbcLaw(model, gains).u_ev(q1, q2, q1d, q2d)
 
 
 def u_di(model: AxisModel, gains: PbcGains, dq1: float, dq2: float) -> float:
@@ -244,7 +297,7 @@ def u_di(model: AxisModel, gains: PbcGains, dq1: float, dq2: float) -> float:
 def u_pbc(model: AxisModel, gains: PbcGains, q1: float, q2: float, dq1: float, dq2: float,
           q1d: float, q2d: float) -> float:
     """IDA-PBC force ``u_ev + u_di`` [N] (eqs. 22, 23); arguments as there (m, rad, m/s, rad/s)."""
-    return u_ev(model, gains, q1, q2, q1d, q2d) + u_di(model, gains, dq1, dq2)
+    return PbcLaw(model, gains).u(q1, q2, dq1, dq2, q1d, q2d)
 
 
 def linear_gains(model: AxisModel, gains: PbcGains) -> np.ndarray:

@@ -1,0 +1,71 @@
+"""The hot paths written out on floats agree with the general implementations.
+
+The controller's state transformation uses order-2 derivative rules on floats instead of
+:class:`cranefmu.control.jets.Jet` objects (speed, issue 7); here it is compared with the
+same transformation written with jets (an independent implementation of the derivative
+rules, itself checked against sympy in ``test_feedforward.py``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cranefmu.control import jets
+from cranefmu.control.feedforward import state_transformation
+from cranefmu.control.jets import Jet
+from cranefmu.trajectory import REFERENCE_PATH, Trajectory
+
+G = 9.81
+
+
+def _jet_state_transformation(ref: dict[str, float], g: float) -> np.ndarray:
+    """The exact 3-D transformation with jet arithmetic, rows x_k, y_k, l, phi_x, phi_y."""
+    def jet(*d: float) -> Jet:
+        return Jet.from_derivatives(list(d), order=2)
+
+    x = jet(ref["x_ref"], ref["x_ref_d1"], ref["x_ref_d2"])
+    y = jet(ref["y_ref"], ref["y_ref_d1"], ref["y_ref_d2"])
+    z = jet(ref["z_ref"], ref["z_ref_d1"], ref["z_ref_d2"])
+    ax = jet(ref["x_ref_d2"], ref["x_ref_d3"], ref["x_ref_d4"])
+    ay = jet(ref["y_ref_d2"], ref["y_ref_d3"], ref["y_ref_d4"])
+    azg = jet(ref["z_ref_d2"] + g, ref["z_ref_d3"], ref["z_ref_d4"])
+    depth = -z
+    norm = jets.sqrt(ax * ax + ay * ay + azg * azg)
+    out = (x + depth * ax / azg, y + depth * ay / azg, depth * norm / azg,
+           jets.atan(-ax / azg), jets.asin(-ay / norm))
+    return np.array([j.derivatives(2) for j in out])
+
+
+def _rows(ds) -> np.ndarray:
+    return np.array([[q.d0, q.d1, q.d2] for q in (ds.x_k, ds.y_k, ds.l, ds.phi_x, ds.phi_y)])
+
+
+def test_state_transformation_equals_the_jet_form_along_the_reference_path() -> None:
+    traj = Trajectory.from_path(REFERENCE_PATH)
+    moving = 0
+    for t in np.linspace(0.0, 28.0, 561):
+        ref = traj.evaluate(float(t))
+        fast = _rows(state_transformation(ref, G))
+        slow = _jet_state_transformation(ref, G)
+        scale = np.maximum(np.abs(slow), 1.0)
+        np.testing.assert_allclose(fast, slow, rtol=0.0, atol=1e-13 * scale.max())
+        moving += abs(ref["x_ref_d1"]) > 1e-3
+    assert moving > 100  # the comparison covered motion, not only holds
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_state_transformation_equals_the_jet_form_for_large_random_derivatives(
+        seed: int) -> None:
+    """Accelerations up to ~0.5 g and large jerk/snap: every rule term matters."""
+    rng = np.random.default_rng(seed)
+    ref = {f"{a}_ref{s}": float(rng.normal(0.0, sd))
+           for a in "xyz" for s, sd in (("", 3.0), ("_d1", 1.0), ("_d2", 3.0), ("_d3", 10.0),
+                                        ("_d4", 50.0))}
+    ref["z_ref"] = -abs(ref["z_ref"]) - 0.5
+    fast = _rows(state_transformation(ref, G))
+    slow = _jet_state_transformation(ref, G)
+    np.testing.assert_allclose(fast, slow, rtol=1e-12, atol=1e-12)
+    assert math.isfinite(fast.sum())
