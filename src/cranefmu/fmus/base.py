@@ -49,6 +49,7 @@ import ctypes
 import functools
 import json
 import math
+import operator
 import traceback
 from collections.abc import Callable
 from typing import Any, ClassVar
@@ -178,6 +179,7 @@ class CraneSlave(Fmi2Slave):
         self._input_ranges = tuple((v.name, v.min, v.max, v.unit) for v in self.INPUTS
                                    if math.isfinite(v.min) or math.isfinite(v.max))
         self._output_names = tuple(v.name for v in self.OUTPUTS)
+        self._init_fast_paths()
         self._model_key: Any = None
         if pythonfmu.__version__ != PYTHONFMU_VERSION:
             # Every pythonfmu FMU in a process shares one pythonfmu package; whichever was
@@ -185,6 +187,36 @@ class CraneSlave(Fmi2Slave):
             self.log(f"{self.instance_name}: running with pythonfmu {pythonfmu.__version__} "
                      f"(another FMU's copy?); built for {PYTHONFMU_VERSION}",
                      Fmi2Status.warning)
+
+    def _init_fast_paths(self) -> None:
+        """Tables for the per-step calls (pythonfmu calls a getter/setter closure per
+        variable, which costs more than the models at 33 inputs; profiled, issue 7).
+
+        Every Real variable registered here reads as the attribute of its name (outputs
+        once initialised, see :meth:`_output_getter`), and every input writes as one;
+        anything else (parameters with their checks, variables a subclass adds) keeps
+        pythonfmu's getter/setter.
+        """
+        ours = {v.name for v in (*self.PARAMS, *self.INPUTS, *self.OUTPUTS)}
+        real = {vr: var.name for vr, var in self.vars.items()
+                if isinstance(var, Real) and var.name in ours}
+        self._real_attr: dict[int, str] = real
+        inputs = set(self._input_names)
+        self._input_attr: dict[int, str] = {vr: n for vr, n in real.items() if n in inputs}
+        names = self._input_names
+        get = operator.attrgetter(*names) if names else (lambda obj: ())
+        self._get_inputs: Callable[[Any], tuple[float, ...]] = (
+            (lambda obj: (get(obj),)) if len(names) == 1 else get)
+        ranged = tuple(r[0] for r in self._input_ranges)
+        self._ranged_getter = (operator.attrgetter(*ranged) if len(ranged) > 1 else
+                               (lambda obj: (getattr(obj, ranged[0]),)) if ranged else
+                               (lambda obj: ()))
+        self._range_lo = tuple(r[1] for r in self._input_ranges)
+        self._range_hi = tuple(r[2] for r in self._input_ranges)
+        # Outputs published straight into the instance dict unless something else (a class
+        # attribute such as a property) could intercept setattr.
+        self._publish_dict = (type(self).__setattr__ is object.__setattr__ and not any(
+            hasattr(type(self), n) for n in self._output_names))
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -267,11 +299,34 @@ class CraneSlave(Fmi2Slave):
                         owner=self.modelName or type(self).__name__)
 
     def _inputs(self) -> dict[str, float]:
-        return {n: getattr(self, n) for n in self._input_names}
+        return dict(zip(self._input_names, self._get_inputs(self), strict=True))
 
     def _publish(self, outputs: dict[str, float]) -> None:
+        if self._publish_dict:
+            self.__dict__.update(outputs)
+            return
         for name, value in outputs.items():
             setattr(self, name, value)
+
+    # -- per-step variable access (pythonfmu's semantics, fewer Python calls) -----------
+
+    def get_real(self, vrs: list[int]) -> list[float]:
+        if self._initialized:
+            attr = self._real_attr
+            try:
+                return [float(getattr(self, attr[vr])) for vr in vrs]
+            except KeyError:  # not one of ours: pythonfmu's getters (and its TypeError)
+                pass
+        return Fmi2Slave.get_real(self, vrs)
+
+    def set_real(self, vrs: list[int], values: list[float]) -> None:
+        inputs = self._input_attr
+        for vr, value in zip(vrs, values, strict=False):  # as pythonfmu: shortest wins
+            name = inputs.get(vr)
+            if name is not None:
+                setattr(self, name, value)
+            else:  # parameters (checked setters), outputs, wrong types: pythonfmu's way
+                Fmi2Slave.set_real(self, [vr], [value])
 
     def _build_model(self) -> None:
         params = self._params()
@@ -317,16 +372,7 @@ class CraneSlave(Fmi2Slave):
             return False
         try:
             inputs = self._inputs()
-            for name, value in inputs.items():
-                if not math.isfinite(value):
-                    raise InputError(f"input '{name}' = {value!r} at t = {current_time:.6g} s "
-                                     "is not a finite number")
-            for name, lo, hi, unit in self._input_ranges:
-                value = inputs[name]
-                if not lo <= value <= hi:
-                    raise InputError(f"input '{name}' = {value!r} {unit} at t = "
-                                     f"{current_time:.6g} s is outside its plausible range "
-                                     f"[{lo:g}, {hi:g}] {unit} (a broken signal?)")
+            self._check_inputs(current_time, inputs)
             self._publish(self._step(current_time, step_size, inputs))
         except CraneError as exc:
             self._failed_at = current_time
@@ -339,6 +385,26 @@ class CraneSlave(Fmi2Slave):
             return False
         self._time = current_time + step_size
         return True
+
+    def _check_inputs(self, current_time: float, inputs: dict[str, float]) -> None:
+        """Refuse non-finite inputs and inputs outside their plausible range (InputError)."""
+        # Fast accept: a finite sum means every value is finite (NaN and inf propagate),
+        # and all() over C-level comparisons; the loops below only name the culprit.
+        values = self._ranged_getter(self)
+        if (math.isfinite(sum(inputs.values()))
+                and all(map(operator.le, self._range_lo, values))
+                and all(map(operator.le, values, self._range_hi))):
+            return
+        for name, value in inputs.items():
+            if not math.isfinite(value):
+                raise InputError(f"input '{name}' = {value!r} at t = {current_time:.6g} s "
+                                 "is not a finite number")
+        for name, lo, hi, unit in self._input_ranges:
+            value = inputs[name]
+            if not lo <= value <= hi:
+                raise InputError(f"input '{name}' = {value!r} {unit} at t = "
+                                 f"{current_time:.6g} s is outside its plausible range "
+                                 f"[{lo:g}, {hi:g}] {unit} (a broken signal?)")
 
     # -- FMU state ----------------------------------------------------------------------
 
