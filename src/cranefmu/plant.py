@@ -183,6 +183,7 @@ _MEASURED: tuple[tuple[str, str, str | None], ...] = (
     ("omega_y", "noise_std_rate", None),
     ("F_rope", "noise_std_force", None),
 )
+_MEASURED_NAMES = tuple(name for name, _, _ in _MEASURED)
 
 
 def _ldl_solve5(m11: float, m12: float, m13: float, m14: float, m15: float,
@@ -450,6 +451,13 @@ class CranePlantModel:
                 for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)]
 
     def _check_workspace(self, x: list[float], t: float) -> None:
+        skew = x[_XL] - x[_XR]
+        # Fast accept (runs every substep); NaN fails every comparison and falls through.
+        if (abs(x[_Y]) <= self.y_stop and self.l_min <= x[_L] <= self.l_max
+                and abs(skew) <= self.skew_max and self.x_min <= x[_XR] <= self.x_max
+                and self.x_min <= x[_XL] <= self.x_max and abs(x[_PX]) <= ANGLE_LIMIT
+                and abs(x[_PY]) <= ANGLE_LIMIT):
+            return
         y = x[_Y]
         if abs(y) > self.y_stop:
             raise WorkspaceLimitError(
@@ -460,7 +468,6 @@ class CranePlantModel:
             raise WorkspaceLimitError(
                 f"rope length l_rope = {ln:.6g} m outside the hook limits "
                 f"[{self.l_min:g}, {self.l_max:g}] m at t = {t:.6g} s")
-        skew = x[_XL] - x[_XR]
         if abs(skew) > self.skew_max:
             raise WorkspaceLimitError(
                 f"bridge skew x_bridge_left - x_bridge_right = {skew:.6g} m beyond skew_max "
@@ -505,14 +512,17 @@ class CranePlantModel:
             WorkspaceLimitError: End stop, rope length, skew, runway or rope angle limit hit
                 (the message names the time of the substep where it happened).
         """
-        for name, val, lim, unit in (("F_trolley", F_trolley, F_ABS_LIMIT, "N"),
-                                     ("F_bridge_right", F_bridge_right, F_ABS_LIMIT, "N"),
-                                     ("F_bridge_left", F_bridge_left, F_ABS_LIMIT, "N"),
-                                     ("v_hoist_ref", v_hoist_ref, V_HOIST_REF_ABS_LIMIT,
-                                      "m/s")):
-            if not (math.isfinite(val) and abs(val) <= lim):
-                raise InputError(f"input '{name}' = {val:.6g} {unit} at t = {t:.6g} s is outside "
-                                 f"[-{lim:g}, {lim:g}] {unit}")
+        if not (abs(F_trolley) <= F_ABS_LIMIT and abs(F_bridge_right) <= F_ABS_LIMIT
+                and abs(F_bridge_left) <= F_ABS_LIMIT
+                and abs(v_hoist_ref) <= V_HOIST_REF_ABS_LIMIT):  # also for NaN
+            for name, val, lim, unit in (("F_trolley", F_trolley, F_ABS_LIMIT, "N"),
+                                         ("F_bridge_right", F_bridge_right, F_ABS_LIMIT, "N"),
+                                         ("F_bridge_left", F_bridge_left, F_ABS_LIMIT, "N"),
+                                         ("v_hoist_ref", v_hoist_ref, V_HOIST_REF_ABS_LIMIT,
+                                          "m/s")):
+                if not (math.isfinite(val) and abs(val) <= lim):
+                    raise InputError(f"input '{name}' = {val:.6g} {unit} at t = {t:.6g} s is "
+                                     f"outside [-{lim:g}, {lim:g}] {unit}")
         if not (math.isfinite(h) and h > 0.0):
             raise InputError(f"step size h = {h!r} s at t = {t:.6g} s must be finite and > 0")
         Fr, Fl, Ft = float(F_bridge_right), float(F_bridge_left), float(F_trolley)
@@ -541,12 +551,14 @@ class CranePlantModel:
         xr, xl, y, px, py, vr, vl, vy, wx, wy, ln, ld = x
         meas = [y, vy, xr, xl, vr, vl, ln, ld, px, py, wx, wy, self.rope_force()]
         if self._noisy:
-            e = self.rng.standard_normal(len(meas))
+            # tolist(): the same doubles as Python floats (numpy scalar arithmetic on 13
+            # values cost more than the rest of the outputs; profiled).
+            e = self.rng.standard_normal(len(meas)).tolist()
             meas = [m + s * ei for m, s, ei in zip(meas, self._noise_std, e, strict=True)]
         if self._quantised:
             meas = [round(m / q) * q if q > 0.0 else m
                     for m, q in zip(meas, self._quant, strict=True)]
-        out = {name: float(v) for (name, _, _), v in zip(_MEASURED, meas, strict=True)}
+        out = dict(zip(_MEASURED_NAMES, map(float, meas), strict=True))
         ym, xrm, xlm = out["y_trolley"], out["x_bridge_right"], out["x_bridge_left"]
         out["x_trolley"] = xrm + (xlm - xrm) * (0.5 + ym / self.L)
         sx, cx, sy, cy = math.sin(px), math.cos(px), math.sin(py), math.cos(py)
