@@ -27,22 +27,24 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from .pbc import AxisModel, PbcGains, PbcLaw
 
 
-@dataclass(frozen=True)
-class AxisTrajectory:
-    """Desired trajectory of one coordinate: value, rate, acceleration (SI units)."""
+class AxisTrajectory(NamedTuple):
+    """Desired trajectory of one coordinate: value, rate, acceleration (SI units).
+
+    (Named tuples: immutable and about twice as cheap to build as frozen dataclasses; six
+    are built per controller sample.)
+    """
 
     d0: float
     d1: float
     d2: float
 
 
-@dataclass(frozen=True)
-class DesiredState:
+class DesiredState(NamedTuple):
     """Desired crane state from the state transformation (all in the contract frame).
 
     Attributes:

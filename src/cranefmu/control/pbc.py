@@ -55,6 +55,13 @@ class AxisModel:
     g: float = 9.81
 
     def __post_init__(self) -> None:
+        # Fast accept for positive finite floats (built twice per controller sample); the
+        # loop below only runs to refuse, with the message.
+        if (type(self.m_k) is float and type(self.m_l) is float and type(self.l_s) is float
+                and type(self.g) is float and 0.0 < self.m_k < math.inf
+                and 0.0 < self.m_l < math.inf and 0.0 < self.l_s < math.inf
+                and 0.0 < self.g < math.inf):
+            return
         for name, unit in (("m_k", "kg"), ("m_l", "kg"), ("l_s", "m"), ("g", "m/s^2")):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
