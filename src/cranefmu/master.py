@@ -39,6 +39,7 @@ Failures
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import hashlib
 import json
@@ -182,6 +183,34 @@ class Connection:
 
 
 _MD_CACHE: dict[tuple[str, float, int], Any] = {}
+#: FMU file (path, mtime, size) -> its extraction, shared by all runs of the process.
+_EXTRACTED: dict[tuple[str, float, int], str] = {}
+_EXTRACT_ROOT: list[str] = []
+
+
+def _extracted(path: str) -> str:
+    """Folder holding the FMU ``path`` extracted, the same one for every run of this process.
+
+    An FMU's shared library is in practice never unloaded (pythonfmu's binary keeps a
+    thread and interpreter state alive), so extracting afresh for every run mapped another
+    copy of the binaries each time: 3 libraries and ~1 MiB of RSS per run of the reference
+    scenario (``scripts/soak.py --mode runs``), unbounded in a sweep worker. With one
+    extraction per file version, loading it again finds the library already loaded. The
+    folder is removed when the process exits.
+    """
+    from fmpy import extract
+
+    st = os.stat(path)
+    key = (path, st.st_mtime, st.st_size)
+    folder = _EXTRACTED.get(key)
+    if folder is None or not os.path.isdir(folder):
+        if not _EXTRACT_ROOT:
+            root = tempfile.mkdtemp(prefix="cranefmu_master_")
+            atexit.register(shutil.rmtree, root, ignore_errors=True)
+            _EXTRACT_ROOT.append(root)
+        folder = str(extract(path, os.path.join(_EXTRACT_ROOT[0], str(len(_EXTRACTED)))))
+        _EXTRACTED[key] = folder
+    return folder
 
 
 def read_model_description(path: Path | str) -> Any:
@@ -843,16 +872,14 @@ class _Run:
 
     # -- set-up -------------------------------------------------------------------------
 
-    def open(self, tmp: str) -> None:
+    def open(self) -> None:
         """Extract, instantiate, set parameters, build the ports."""
-        from fmpy import extract
-
         specs = {f.name: f for f in self.system.fmus}
         unz: dict[str, str] = {}
         for spec in self.system.fmus:
             key = str(Path(spec.path).resolve())
             if key not in unz:
-                unz[key] = str(extract(key, os.path.join(tmp, str(len(unz)))))
+                unz[key] = _extracted(key)
         for name in self.order:
             self.slaves[name] = _Slave(specs[name], self.mds[name],
                                        unz[str(Path(specs[name].path).resolve())])
@@ -1006,13 +1033,12 @@ def simulate_system(system: System, *, out_dir: Path | None = None,
         CoSimulationError: The run stopped early (``partial`` holds what was recorded).
     """
     run = _Run(system, check_system(system))
-    tmp = tempfile.mkdtemp(prefix="cranefmu_master_")
     pbar = None
     failure: CoSimulationError | None = None
     try:
         with _Interrupt() as interrupt:
             try:
-                run.open(tmp)
+                run.open()
                 run.initialise()
                 pbar = _progress(progress, run.n_steps)
                 run.step_all(interrupt, pbar)
@@ -1029,7 +1055,6 @@ def simulate_system(system: System, *, out_dir: Path | None = None,
         if pbar is not None:
             pbar.close()
         run.close()
-        shutil.rmtree(tmp, ignore_errors=True)
     if failure is not None:
         assert failure.partial is not None
         if out_dir is not None:
