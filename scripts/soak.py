@@ -18,14 +18,23 @@ Two measurements, both printed (nothing is asserted; this is not a test):
     cycles that pay one-time costs (module import, numpy caches). Prints RSS before and
     after and the growth per cycle.
 
+``runs``
+    ``--runs`` short co-simulations (``--run-stop`` s of the reference scenario each, 1 ms
+    step) through the master in one process: every run extracts, instantiates, frees and
+    deletes its FMUs. Prints RSS after every tenth run and the growth per run.
+
+With ``--tracemalloc`` the leak mode also prints the growth of Python-level allocations
+per cycle (all FMU code runs in this interpreter) and where it was allocated.
+
 A one-hour run at the reference step of 1 ms is 3.6 M master steps; measure its rate with
 ``--measure-only`` (a short run at the chosen step) before committing to it; the default
 here is a 10 ms step (controller sample time 10 ms, plant RK4 substeps stay 1 ms).
 
 Usage::
 
-    python scripts/soak.py [--mode run|leak|both] [--hours 1] [--step 0.01] [--repeats 2]
-                           [--cycles 200] [--fmu-dir fmus] [--measure-only 60]
+    python scripts/soak.py [--mode run|leak|runs|all] [--hours 1] [--step 0.01]
+                           [--repeats 2] [--cycles 200] [--runs 50] [--tracemalloc]
+                           [--fmu-dir fmus] [--measure-only 60]
 """
 
 from __future__ import annotations
@@ -173,12 +182,29 @@ def soak_leak(args: argparse.Namespace) -> None:
             md = read_model_description(unzip)
             for i in range(args.warmup):
                 _cycle(name, unzip, md, args.leak_steps, i)
+            if args.tracemalloc:
+                import gc
+                import tracemalloc
+
+                tracemalloc.start(1)
+                gc.collect()
+                snap = tracemalloc.take_snapshot()
             before = rss_mib()
             t = time.perf_counter()
             for i in range(args.cycles):
                 _cycle(name, unzip, md, args.leak_steps, i)
             wall = time.perf_counter() - t
             after = rss_mib()
+            if args.tracemalloc:
+                gc.collect()
+                diff = tracemalloc.take_snapshot().compare_to(snap, "lineno")
+                tracemalloc.stop()
+                total = sum(d.size_diff for d in diff)
+                top = diff[0] if diff else None
+                where = (f"; largest: {top.size_diff / 1024:+.1f} KiB in {top.count_diff:+d} "
+                         f"blocks at {top.traceback[0]}" if top else "")
+                print(f"  {name:<16} Python allocations {total / 1024:+.1f} KiB "
+                      f"({total / args.cycles:+.0f} B/cycle){where}")
             print(f"  {name:<16} VmRSS before {before:8.1f} MiB, after {after:8.1f} MiB: "
                   f"{after - before:+.2f} MiB over {args.cycles} cycles "
                   f"({(after - before) * 1024 / args.cycles:+.1f} KiB/cycle), "
@@ -187,9 +213,34 @@ def soak_leak(args: argparse.Namespace) -> None:
     print(f"  peak RSS (ru_maxrss): {peak_rss_mib():.1f} MiB")
 
 
+def soak_runs(args: argparse.Namespace) -> None:
+    from cranefmu.config import load_config
+    from cranefmu.master import simulate_system
+
+    fmu_dir = Path(args.fmu_dir) if args.fmu_dir else None
+    scenario = load_config(REFERENCE, {"stop": args.run_stop, "simulation.decimation": 100},
+                           fmu_dir=fmu_dir)
+    print(f"runs: {args.runs} master runs of the reference scenario, {args.run_stop:g} s "
+          "each, in one process")
+    simulate_system(scenario.system)  # warm-up: imports, first-instance costs
+    first = rss_mib()
+    print(f"  after the warm-up run: VmRSS {first:.1f} MiB")
+    t = time.perf_counter()
+    for i in range(1, args.runs + 1):
+        simulate_system(scenario.system)
+        if i % 10 == 0 or i == args.runs:
+            print(f"  after run {i:4d}: VmRSS {rss_mib():.1f} MiB")
+            sys.stdout.flush()
+    last = rss_mib()
+    print(f"  growth {last - first:+.2f} MiB over {args.runs} runs "
+          f"({(last - first) * 1024 / args.runs:+.1f} KiB/run), "
+          f"{(time.perf_counter() - t) / args.runs:.2f} s/run")
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--mode", choices=("run", "leak", "both"), default="both")
+    p.add_argument("--mode", choices=("run", "leak", "runs", "both", "all"), default="all",
+                   help="both = leak + run; all = leak + runs + run")
     p.add_argument("--hours", type=float, default=1.0, help="simulated hours per run")
     p.add_argument("--step", type=float, default=0.01, help="communication step, s")
     p.add_argument("--repeats", type=int, default=2, help="runs in one process")
@@ -199,11 +250,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--cycles", type=int, default=200, help="instantiate/free cycles per FMU")
     p.add_argument("--warmup", type=int, default=10, help="warm-up cycles per FMU")
     p.add_argument("--leak-steps", type=int, default=10, help="doStep calls per cycle")
+    p.add_argument("--tracemalloc", action="store_true",
+                   help="leak mode: also trace Python-level allocations")
+    p.add_argument("--runs", type=int, default=50, help="master runs in runs mode")
+    p.add_argument("--run-stop", type=float, default=2.0, help="stop time of each run, s")
     p.add_argument("--fmu-dir", default=None, help="folder with the built FMUs (default fmus/)")
     args = p.parse_args(argv)
-    if args.mode in ("leak", "both"):
+    if args.mode in ("leak", "both", "all"):
         soak_leak(args)
-    if args.mode in ("run", "both"):
+    if args.mode in ("runs", "all"):
+        soak_runs(args)
+    if args.mode in ("run", "both", "all"):
         soak_run(args)
     sys.stdout.flush()
     return 0
