@@ -13,7 +13,11 @@ then replays them
 Each figure is the best of ``--repeat`` runs (the machine is shared; the minimum is the
 least disturbed one). Also prints the cost of the pieces of one controller sample.
 
-Run: ``.venv/bin/python scripts/bench_controller.py [--sim-time 2] [--repeat 3]``
+With ``--against SRC`` (the ``src`` folder of another version, e.g. from ``git archive``)
+the same measurements run for both versions in subprocesses, interleaved, and the best of
+``--rounds`` is printed side by side (before/after figures in one run).
+
+Run: ``.venv/bin/python scripts/bench_controller.py [--sim-time 2] [--repeat 3] [--against SRC]``
 """
 
 from __future__ import annotations
@@ -140,7 +144,15 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sim-time", type=float, default=2.0, help="simulated time replayed [s]")
     ap.add_argument("--repeat", type=int, default=3, help="runs per figure (best is printed)")
+    ap.add_argument("--against", help="src folder of another cranefmu version to compare")
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds (--against)")
+    ap.add_argument("--json", action="store_true", help="end with a JSON line of figures (us)")
     args = ap.parse_args()
+    if args.against:
+        from _bench_against import compare
+        compare(__file__, args.against, ["--sim-time", str(args.sim_time), "--repeat",
+                                         str(args.repeat)], args.rounds)
+        return
 
     rec = record_inputs(args.sim_time)
     n = len(rec) - 1
@@ -167,9 +179,13 @@ def main() -> None:
     print(f"{'per 1 ms step':>14} {'fmpy':>10} {'in-process':>11} {'FMI overhead':>13}")
     for name, f, p in (("controller", c_fmu, c_py), ("trajectory", t_fmu, t_py)):
         print(f"{name:>14} {f * 1e6:>7.1f} us {p * 1e6:>8.1f} us {(f - p) * 1e6:>10.1f} us")
-    print(json.dumps({"controller_fmpy_us": c_fmu * 1e6, "controller_inprocess_us": c_py * 1e6,
-                      "trajectory_fmpy_us": t_fmu * 1e6, "trajectory_inprocess_us": t_py * 1e6,
-                      "steps": n}))
+    if args.json:
+        print(json.dumps({"controller fmpy (us)": c_fmu * 1e6,
+                          "controller in-process (us)": c_py * 1e6,
+                          "state transformation (us)": t_st * 1e6,
+                          "gain schedule, one axis (us)": t_gain * 1e6,
+                          "trajectory fmpy (us)": t_fmu * 1e6,
+                          "trajectory in-process (us)": t_py * 1e6}))
 
 
 if __name__ == "__main__":

@@ -6,12 +6,17 @@ master does) and the same number of ``CranePlantModel.step`` + ``outputs()`` cal
 in-process, and prints the cost per step and the ratio. Also prints the cost of one
 derivative evaluation (the RK4 runs four per substep).
 
-Run: ``.venv/bin/python scripts/bench_plant.py [--sim-time 5]``
+With ``--against SRC`` (the ``src`` folder of another version, e.g. from ``git archive``)
+the same measurements run for both versions in subprocesses, interleaved, and the best of
+``--rounds`` is printed side by side (before/after figures in one run).
+
+Run: ``.venv/bin/python scripts/bench_plant.py [--sim-time 5] [--against SRC]``
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import tempfile
 import time
@@ -77,13 +82,22 @@ def bench_inprocess(h: float, sim_time: float) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sim-time", type=float, default=5.0, help="simulated time per case [s]")
+    ap.add_argument("--against", help="src folder of another cranefmu version to compare")
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds (--against)")
+    ap.add_argument("--json", action="store_true", help="end with a JSON line of figures (us)")
     args = ap.parse_args()
+    if args.against:
+        from _bench_against import compare
+        compare(__file__, args.against, ["--sim-time", str(args.sim_time)], args.rounds)
+        return
+    figures = {}
 
     model = CranePlantModel(**START)
     n = 20000
     t_deriv = timeit.timeit(lambda: model._deriv(model.x, 2000.0, 2000.0, 1500.0, -0.1),
                             number=n) / n
     t_in = timeit.timeit(lambda: inputs(1.0), number=n) / n
+    figures["plant derivative (us)"] = t_deriv * 1e6
     print(f"derivative evaluation: {t_deriv * 1e6:.1f} us (RK4: 4 per internal substep of "
           f"{model.max_substep * 1e3:g} ms); input generation {t_in * 1e6:.1f} us per step")
     with tempfile.TemporaryDirectory() as tmp:
@@ -97,6 +111,10 @@ def main() -> None:
             t_py = bench_inprocess(h, args.sim_time)
             print(f"{h * 1e3:>8g} ms {t_fmu * 1e6:>9.1f} us {t_py * 1e6:>8.1f} us "
                   f"{t_fmu / t_py:>6.2f} {h / t_fmu:>23.1f}x")
+            figures[f"plant {h * 1e3:g} ms fmpy (us)"] = t_fmu * 1e6
+            figures[f"plant {h * 1e3:g} ms in-process (us)"] = t_py * 1e6
+    if args.json:
+        print(json.dumps(figures))
 
 
 if __name__ == "__main__":
