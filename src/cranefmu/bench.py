@@ -327,11 +327,16 @@ def run_libcosim(system: Any) -> tuple[float, float]:
 
 
 def sweep_throughput(config: Path, stop: float, n_variants: int = 6,
-                     fmu_dir: Path | None = None) -> dict[int, float]:
-    """Variants per second of a small sweep (load masses) with 1 and 2 local workers."""
+                     fmu_dir: Path | None = None) -> dict[int, dict[str, float]]:
+    """A small sweep (load masses) with 1 and 2 local workers.
+
+    Returns:
+        workers -> ``{"rate"``: variants per second of wall time, ``"cpu_share"``: CPU time
+        of the variants / their wall time (1 = never waited for a CPU)``}``.
+    """
     from .sweep import load_sweep, run_sweep
 
-    out: dict[int, float] = {}
+    out: dict[int, dict[str, float]] = {}
     with tempfile.TemporaryDirectory(prefix="cranefmu_bench_sweep_") as tmp:
         tmpd = Path(tmp)
         sweep = tmpd / "bench_sweep.toml"
@@ -348,7 +353,10 @@ def sweep_throughput(config: Path, stop: float, n_variants: int = 6,
             bad = [r["error"] for r in outcome.records.values() if r["status"] != "ok"]
             if bad:
                 raise CraneError(f"benchmark sweep variant failed: {bad[0]}")
-            out[workers] = len(outcome.records) / wall
+            recs = outcome.records.values()
+            out[workers] = {"rate": len(outcome.records) / wall,
+                            "cpu_share": sum(r["cpu_s"] for r in recs)
+                            / sum(r["wall_s"] for r in recs)}
     return out
 
 
@@ -448,9 +456,12 @@ def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bo
         tp = sweep_throughput(config, sweep_stop, fmu_dir=fmu_dir)
         fig["sweep"] = tp
         say(f"\nsweep throughput (6 variants, stop {sweep_stop:g} s, wall time): 1 worker "
-            f"{tp[1]:.3f} variants/s, 2 workers {tp[2]:.3f} variants/s, speed-up "
-            f"{tp[2] / tp[1]:.2f}x (target >= 1.7x; {os.cpu_count()} CPUs, load average "
-            f"{os.getloadavg()[0]:.1f})")
+            f"{tp[1]['rate']:.3f} variants/s, 2 workers {tp[2]['rate']:.3f} variants/s, "
+            f"speed-up {tp[2]['rate'] / tp[1]['rate']:.2f}x (target >= 1.7x; "
+            f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}); a variant got "
+            f"the CPU {100 * tp[1]['cpu_share']:.0f} % of its wall time with 1 worker, "
+            f"{100 * tp[2]['cpu_share']:.0f} % with 2 -> speed-up corrected for waiting "
+            f"{tp[2]['rate'] / tp[2]['cpu_share'] / (tp[1]['rate'] / tp[1]['cpu_share']):.2f}x")
 
     if profile:
         say("\ncProfile of one run (by own time):")
