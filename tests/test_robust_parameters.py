@@ -137,3 +137,33 @@ def test_fixed_parameters_cannot_change_after_initialisation(fmu_extracted,
     # The refused values did not stick, and the instance still steps and terminates.
     assert out.reports[g]["value"] == pytest.approx([s.default for s in fixed], rel=0, abs=0)
     assert [out.status(g + j) for j in (1, 2, 3)] == [0, 0, 0], out.describe()
+
+
+#: Values each inside its own range but inconsistent together: (model, values, the field
+#: the refusal names, its value as printed, the allowed range it states).
+CROSS_CHECKS = [
+    ("CranePlant", {"y_trolley0": 4.33}, "y_trolley0", "4.33", "[-4.3, 4.3] m"),
+    ("CranePlant", {"l_rope0": 0.5, "l_rope_min": 0.6}, "l_rope0", "0.5", "[0.6, 5.5] m"),
+    ("CranePlant", {"l_rope_min": 3.0, "l_rope_max": 2.5, "l_rope0": 2.7}, "l_rope_max", "2.5",
+     "(3, 100] m"),
+    ("CranePlant", {"x_min": 10.0, "x_max": 5.0, "x_bridge0": 7.0}, "x_max", "5", "(10, 1e4] m"),
+    ("CranePlant", {"x_bridge0": 31.0}, "x_bridge0", "31", "[0, 30] m"),
+    ("CranePlant", {"noise_seed": 1.5}, "noise_seed", "1.5", "[0, 4294967295]"),
+    ("CraneController", {"m_load_min": 3000.0, "m_load_max": 2000.0}, "m_load_min", "3000",
+     "'m_load_max' = 2000 kg"),
+    ("CraneController", {"l_rope_min": 3.0, "l_rope_max": 2.0}, "l_rope_min", "3",
+     "'l_rope_max' = 2 m"),
+    ("CraneController", {"workspace_y_margin": 5.0}, "workspace_y_margin", "5",
+     "l_bridge/2 = 4.35 m"),
+]
+
+
+@pytest.mark.parametrize("model", ("CranePlant", "CraneController"))
+def test_inconsistent_parameter_combinations_are_refused(fmu_extracted, model: str) -> None:
+    cases = [c for c in CROSS_CHECKS if c[0] == model]
+    out = run_refusals(fmu_extracted, model, [values for _, values, *_ in cases])
+    for k, (_, values, field, text, rng) in enumerate(cases):
+        base = 1 + 5 * k
+        assert [out.status(base + j) for j in range(5)] == [0, 0, 0, 3, 0], values
+        msg = out.errors(base + 3)
+        assert f"'{field}' = {text}" in msg and rng in msg, (values, msg)
