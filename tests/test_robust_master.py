@@ -124,8 +124,15 @@ def test_ctrl_c_stops_cranefmu_run_with_exit_130_and_partial_results(fmu_dir, tm
          "--stop", "600", "--out", str(out), "--no-plots"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
     try:
-        # Let it get into the stepping loop (start-up is ~2 s on an idle machine).
-        time.sleep(8.0)
+        # Wait until it has loaded the FMUs' binaries (then it is initialising or
+        # stepping), plus a little, so that the interrupt lands in the stepping loop.
+        maps = Path(f"/proc/{proc.pid}/maps")
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and proc.poll() is None:
+            if "cranefmu_master_" in maps.read_text():
+                break
+            time.sleep(0.1)
+        time.sleep(1.5)
         assert proc.poll() is None, proc.communicate()
         proc.send_signal(signal.SIGINT)
         stdout, stderr = proc.communicate(timeout=60)
