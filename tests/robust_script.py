@@ -20,6 +20,9 @@ A script is a list of operations on named instances (``conftest.FmuInstance``):
 ``{"op": "get", "inst": "a", "names": [..]}``   getReal by name
 ``{"op": "get_vr"|"set_vr", "inst": "a", "vrs": [..], "values": [..]}``  raw references
 ``{"op": "get_string", "inst": "a", "vrs": [..]}``
+``{"op": "refcounts", "inst": "a"}``            value: reference counts of the FMU's
+                                                Python slave object, its log queue and
+                                                its class (the FMU runs in this process)
 ==========================================  ===========================================
 
 Each report: ``{"i", "op", "status": FMI status (0 ok ... 4 fatal) or -1 for a Python
@@ -90,6 +93,24 @@ def run_script(unzipped: dict[str, Path], script: list[dict[str, Any]],
 # -- child side ------------------------------------------------------------------------------
 
 
+def _refcounts(instance_name: str) -> list[int]:
+    """sys.getrefcount of the slave object named ``instance_name``, of its log queue and
+    of its class (minus the references this function holds)."""
+    import gc
+
+    slaves = [o for o in gc.get_objects()
+              if hasattr(o, "_get_log_queue") and getattr(o, "instance_name", None)
+              == instance_name]
+    if len(slaves) != 1:
+        raise RuntimeError(f"{len(slaves)} slave objects named {instance_name!r}")
+    slave = slaves[0]
+    queue = slave._get_log_queue()
+    del slaves
+    # getrefcount's argument and the local names add one reference each.
+    return [sys.getrefcount(slave) - 2, sys.getrefcount(queue) - 2,
+            sys.getrefcount(type(slave)) - 1]
+
+
 def _child() -> None:
     from fmpy.fmi1 import FMICallException
 
@@ -132,6 +153,8 @@ def _child() -> None:
             elif kind == "get_string":
                 value = [s.decode() if isinstance(s, bytes) else s
                          for s in inst.slave.getString(op["vrs"])]
+            elif kind == "refcounts":
+                value = _refcounts(name)
             elif kind == "terminate":
                 inst.slave.terminate()
             elif kind == "reset":

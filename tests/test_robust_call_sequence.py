@@ -107,3 +107,33 @@ def test_many_refused_calls_in_a_row_leave_the_instance_working(fmu_extracted,
     check(out, script, [0, 0, *[3] * (2 * n), *[0] * 12])
     # The child process exits cleanly too (the double free used to abort it at exit).
     assert out.returncode == 0, out.describe()
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_refused_calls_leave_the_python_reference_counts_unchanged(fmu_extracted,
+                                                                   model: str) -> None:
+    # pythonfmu releases three references per exception that reaches its C layer; the
+    # FMU gives them back (cranefmu.fmus.base._restore_c_references). Refusals of four
+    # kinds (unknown value reference, fixed parameter after initialisation, refused
+    # initialisation after a reset, bad input) must leave every count where it was.
+    from cranefmu.build import fmu_class
+
+    fixed = next(s.name for s in fmu_class(model).PARAMS if not s.tunable)
+    script = [{"op": "new", "inst": "a", "fmu": model}, {"op": "init", "inst": "a"},
+              {"op": "refcounts", "inst": "a"},
+              *[{"op": "get_vr", "inst": "a", "vrs": [UNKNOWN_VR]} for _ in range(3)],
+              *[{"op": "set", "inst": "a", "values": {fixed: 1.0}} for _ in range(3)],
+              {"op": "refcounts", "inst": "a"}]
+    expected = [0, 0, 0, 3, 3, 3, 3, 3, 3, 0]
+    inputs = fmu_class(model).INPUTS
+    if inputs:
+        script += [{"op": "set", "inst": "a", "values": {inputs[0].name: math.nan}},
+                   {"op": "step", "inst": "a", "h": 0.01}, {"op": "refcounts", "inst": "a"}]
+        expected += [0, 3, 0]
+    script += [{"op": "free", "inst": "a"}]
+    expected += [0]
+    out = run_script({model: fmu_extracted[model]}, script)
+    check(out, script, expected)
+    counts = [r["value"] for r in out.reports if r["op"] == "refcounts"]
+    assert all(c == counts[0] for c in counts), counts
+    assert out.returncode == 0, out.describe()
