@@ -952,7 +952,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             extra["fmu_dir"] = str(Path(args.fmu_dir).resolve())
         if extra:
             spec = SweepSpec(**{**spec.__dict__, "fixed": {**spec.fixed, **extra}})
-        out = Path(args.out) if args.out else Path("sweeps") / spec.path.stem
+        out = Path(args.out) if args.out else Path("results") / "sweeps" / spec.path.stem
         outcome = run_sweep(spec, out, workers=args.workers, scheduler=args.scheduler,
                             resume=args.resume)
     except KeyboardInterrupt:
@@ -975,7 +975,8 @@ def add_sweep_commands(subparsers: Any) -> None:
                    help="local worker processes (default: number of CPUs)")
     p.add_argument("--scheduler", default=None,
                    help="address of a Dask scheduler, e.g. tcp://10.0.0.5:8786")
-    p.add_argument("--out", default=None, help="output folder (default: sweeps/<sweep name>)")
+    p.add_argument("--out", default=None,
+                   help="output folder (default: results/sweeps/<sweep file stem>)")
     p.add_argument("--resume", action="store_true",
                    help="continue a sweep in --out, skipping finished variants")
     p.add_argument("--stop", type=float, default=None,
