@@ -376,6 +376,10 @@ class CraneController:
 
     def _check_measurements(self, t: float, m: Mapping[str, float]) -> None:
         """Refuse measurements the design model cannot describe (InputError with the time)."""
+        half_pi = 0.5 * math.pi
+        if (0.0 < m["l_rope"] < 1e3 and -1e7 < m["F_rope"] < 1e7
+                and -half_pi < m["phi_x"] < half_pi and -half_pi < m["phi_y"] < half_pi):
+            return  # fast accept (every sample); the loop names the culprit
         for name, lo, hi, unit in (("l_rope", 0.0, 1e3, "m"), ("F_rope", -1e7, 1e7, "N"),
                                    ("phi_x", -0.5 * math.pi, 0.5 * math.pi, "rad"),
                                    ("phi_y", -0.5 * math.pi, 0.5 * math.pi, "rad")):
@@ -392,6 +396,10 @@ class CraneController:
             raise TrajectoryError(f"reference at t = {t:.6g} s refused: {exc}") from None
         p = self.p
         y_lim = 0.5 * self.l_b - p["workspace_y_margin"]
+        if (p["workspace_x_min"] <= ds.x_k.d0 <= p["workspace_x_max"]
+                and -y_lim <= ds.y_k.d0 <= y_lim
+                and p["workspace_l_rope_min"] <= ds.l.d0 <= p["workspace_l_rope_max"]):
+            return ds  # fast accept (every sample); the loop names the culprit
         for name, v, lo, hi in (
             ("desired trolley x (from x_ref)", ds.x_k.d0, p["workspace_x_min"],
              p["workspace_x_max"]),
