@@ -69,3 +69,52 @@ def test_state_transformation_equals_the_jet_form_for_large_random_derivatives(
     slow = _jet_state_transformation(ref, G)
     np.testing.assert_allclose(fast, slow, rtol=1e-12, atol=1e-12)
     assert math.isfinite(fast.sum())
+
+
+# -- FMI binding: get_real/set_real fast paths ------------------------------------------
+
+def _slave(cls):
+    import tempfile
+    return cls(instance_name="fast", resources=tempfile.mkdtemp(), visible=False, logger=None)
+
+
+def test_get_set_real_fast_paths_match_pythonfmu_getters_and_setters() -> None:
+    """After initialisation every Real reads as pythonfmu's own getter reads it, inputs
+    write like its setters, and parameters still go through the checked setter."""
+    from pythonfmu import Fmi2Slave
+
+    from cranefmu.errors import ParameterError
+    from cranefmu.fmus.plant_fmu import CranePlant
+
+    s = _slave(CranePlant)
+    vr = {v.name: k for k, v in s.vars.items()}
+    s.setup_experiment(0.0)
+    s.enter_initialization_mode()
+    s.set_real([vr["phi_y0"], vr["l_rope0"]], [0.1, 3.0])
+    # Before initialisation outputs follow the parameters set so far (generic getter path).
+    assert s.get_real([vr["l_rope"]]) == [3.0]
+    s.exit_initialization_mode()
+    s.set_real([vr["F_trolley"], vr["v_hoist_ref"]], [1500.0, 0.05])
+    assert s.do_step(0.0, 1e-3)
+    reals = sorted(vr.values())
+    reals = [k for k in reals if type(s.vars[k]).__name__ == "Real"]
+    assert s.get_real(reals) == Fmi2Slave.get_real(s, reals)
+    assert s.get_real([vr["F_trolley"], vr["phi_y0"]]) == [1500.0, 0.1]
+    # A fixed parameter is still refused after initialisation, and nothing else changes.
+    with pytest.raises(ParameterError, match="m_load"):
+        s.set_real([vr["m_load"]], [3000.0])
+    assert s.get_real([vr["m_load"]]) == [2100.0]
+
+
+def test_get_real_of_a_string_variable_is_still_a_type_error() -> None:
+    from cranefmu.fmus.trajectory_fmu import CraneTrajectory
+
+    s = _slave(CraneTrajectory)
+    vr = {v.name: k for k, v in s.vars.items()}
+    s.setup_experiment(0.0)
+    s.enter_initialization_mode()
+    s.exit_initialization_mode()
+    with pytest.raises(TypeError, match="not of type Real"):
+        s.get_real([vr["x_ref"], vr["path"]])
+    with pytest.raises(TypeError, match="not of type Real"):
+        s.set_real([vr["path"]], [1.0])
