@@ -203,6 +203,7 @@ class CraneSlave(Fmi2Slave):
         self._real_attr: dict[int, str] = real
         inputs = set(self._input_names)
         self._input_attr: dict[int, str] = {vr: n for vr, n in real.items() if n in inputs}
+        self._real_getters: dict[tuple[int, ...], Callable[[Any], tuple[Any, ...]]] = {}
         names = self._input_names
         get = operator.attrgetter(*names) if names else (lambda obj: ())
         self._get_inputs: Callable[[Any], tuple[float, ...]] = (
@@ -213,10 +214,10 @@ class CraneSlave(Fmi2Slave):
                                (lambda obj: ()))
         self._range_lo = tuple(r[1] for r in self._input_ranges)
         self._range_hi = tuple(r[2] for r in self._input_ranges)
-        # Outputs published straight into the instance dict unless something else (a class
-        # attribute such as a property) could intercept setattr.
+        # Outputs published and inputs set straight into the instance dict unless something
+        # else (a class attribute such as a property) could intercept setattr.
         self._publish_dict = (type(self).__setattr__ is object.__setattr__ and not any(
-            hasattr(type(self), n) for n in self._output_names))
+            hasattr(type(self), n) for n in (*self._output_names, *self._input_names)))
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -312,15 +313,30 @@ class CraneSlave(Fmi2Slave):
 
     def get_real(self, vrs: list[int]) -> list[float]:
         if self._initialized:
-            attr = self._real_attr
-            try:
-                return [float(getattr(self, attr[vr])) for vr in vrs]
-            except KeyError:  # not one of ours: pythonfmu's getters (and its TypeError)
-                pass
+            # A master asks for the same value references every step: one attrgetter per
+            # list, cached (bounded, in case a host asks for ever new lists).
+            key = tuple(vrs)
+            get = self._real_getters.get(key)
+            if get is None:
+                attr = self._real_attr
+                if not all(vr in attr for vr in key):  # not ours: pythonfmu's getters
+                    return Fmi2Slave.get_real(self, vrs)
+                names = [attr[vr] for vr in key]
+                get = (operator.attrgetter(*names) if len(names) > 1 else
+                       (lambda obj: (getattr(obj, names[0]),)) if names else
+                       (lambda obj: ()))
+                if len(self._real_getters) < 64:
+                    self._real_getters[key] = get
+            return list(map(float, get(self)))
         return Fmi2Slave.get_real(self, vrs)
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
         inputs = self._input_attr
+        names = list(map(inputs.get, vrs))
+        if self._publish_dict and None not in names:
+            # Inputs only (every step): plain attributes, so straight into the instance dict.
+            self.__dict__.update(zip(names, values, strict=False))
+            return
         for vr, value in zip(vrs, values, strict=False):  # as pythonfmu: shortest wins
             name = inputs.get(vr)
             if name is not None:
