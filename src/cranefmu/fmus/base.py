@@ -355,7 +355,11 @@ class CraneSlave(Fmi2Slave):
         """Rebuild the model if parameters changed; publish the initial outputs."""
         if self._dirty or self.model is None:
             self._build_model()
-        self._publish(self._initial_outputs(self._inputs()))
+        inputs = self._inputs()
+        # Initial outputs from a NaN or implausible input would be garbage (a controller
+        # commanding full force): the same checks as in do_step.
+        self._check_inputs(self._time, inputs)
+        self._publish(self._initial_outputs(inputs))
 
     def exit_initialization_mode(self) -> None:
         try:
