@@ -159,3 +159,24 @@ def test_controller_refuses_measurements_far_outside_physics(fmu_extracted) -> N
     _starts, out, _ = run_cases(fmu_extracted, "CraneController", ABSURD_MEASUREMENTS, [])
     for base, (name, value) in zip(_starts, ABSURD_MEASUREMENTS, strict=True):
         check_case(out, base, name, value)
+
+
+def test_controller_refuses_bad_inputs_already_at_initialisation(fmu_extracted) -> None:
+    # The controller's initial outputs are computed from its inputs at exitInitialization-
+    # Mode: a NaN or an impossible measurement there is refused the same way.
+    cases = [("F_rope", math.nan), ("y_trolley", math.inf), ("x_ref_d2", math.nan),
+             ("l_rope", -5.0), ("y_trolley", 1e9), ("omega_x", -1e5)]
+    script: list[dict] = []
+    for k, (name, value) in enumerate(cases):
+        i = f"c{k}"
+        script += [{"op": "new", "inst": i, "fmu": "CraneController"},
+                   {"op": "set", "inst": i, "values": {name: value}},
+                   {"op": "init", "inst": i}, {"op": "free", "inst": i}]
+    out = run_script({"CraneController": fmu_extracted["CraneController"]}, script)
+    assert len(out.reports) == len(script), out.describe()
+    for k, (name, value) in enumerate(cases):
+        b = 4 * k
+        assert [out.status(b + j) for j in range(4)] == [0, 0, 3, 0], (name, out.reports[b + 2])
+        msg = out.errors(b + 2)
+        assert f"'{name}'" in msg and "t = 0 s" in msg, msg
+        assert any(t in msg for t in value_texts(value)), msg
