@@ -287,3 +287,12 @@ def test_outputs_are_the_contract_names_in_order() -> None:
     traj = Trajectory(REFERENCE_PATH)
     for t in (-1.0, 0.5, 7.0, 15.0, 20.0, 99.0):  # before, dwell, moving, dwell, moving, after
         assert list(traj.evaluate(t)) == expected
+
+
+def test_sub_nanometre_move_is_the_same_waypoint() -> None:
+    # Found by hypothesis: a subnormal displacement gave a zero duration and 1/T overflow.
+    traj = Trajectory([{"x": 0.0, "y": 0.0, "z": -1.0},
+                       {"x": 0.0, "y": 2.2250738585072014e-308, "z": -1.0, "hold": 1.0}])
+    r = traj.evaluate(0.5)
+    assert r["y_ref"] == 0.0 and r["y_ref_d4"] == 0.0
+    assert all(np.isfinite(list(r.values())))

@@ -153,6 +153,10 @@ def _horner(c: tuple[float, ...], x: float) -> float:
 _WAYPOINT_KEYS = {"x", "y", "z", "t", "hold"}
 
 
+#: Moves shorter than this (m) on every axis are treated as no move.
+MOTION_EPS = 1e-9
+
+
 @dataclass(frozen=True)
 class Waypoint:
     """One resolved waypoint.
@@ -366,6 +370,10 @@ class Trajectory:
                 out.append(Waypoint(x, y, z, t, hold, t_given is not None))
                 continue
             prev = out[-1]
+            if max(abs(x - prev.x), abs(y - prev.y), abs(z - prev.z)) <= MOTION_EPS:
+                # A sub-nanometre move would get a vanishing duration and an overflowing
+                # D/T^4: it is the same waypoint.
+                x, y, z = prev.x, prev.y, prev.z
             delta = (x - prev.x, y - prev.y, z - prev.z)
             t_min = self.min_duration(delta)
             if t_given is None:
