@@ -296,3 +296,11 @@ def test_sub_nanometre_move_is_the_same_waypoint() -> None:
     r = traj.evaluate(0.5)
     assert r["y_ref"] == 0.0 and r["y_ref_d4"] == 0.0
     assert all(np.isfinite(list(r.values())))
+
+
+def test_waypoint_on_the_workspace_edge_is_accepted() -> None:
+    # l_bridge/2 - y_margin is 3.9999999999999996 m in floating point (found by hypothesis).
+    traj = Trajectory([{"x": 1.0, "y": 0.0, "z": -1.0}, {"x": 1.0, "y": 4.0, "z": -5.0}])
+    assert traj.evaluate(traj.t_end)["y_ref"] == 4.0
+    with pytest.raises(TrajectoryError, match="y = 4.001"):
+        Trajectory([{"x": 1.0, "y": 0.0, "z": -1.0}, {"x": 1.0, "y": 4.001, "z": -1.0}])

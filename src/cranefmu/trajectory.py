@@ -329,19 +329,22 @@ class Trajectory:
     def _check_workspace(self, i: int, wp: Mapping[str, float | None]) -> None:
         p = self.params
         x, y, z = (float(wp[a]) for a in AXES)  # type: ignore[arg-type]
-        if not p["x_min"] <= x <= p["x_max"]:
+        # Bounds get MOTION_EPS of slack: l_bridge/2 - y_margin is 3.9999999999999996 m for
+        # the defaults, and a waypoint at y = 4.0 m must not be refused for round-off.
+        eps = MOTION_EPS
+        if not p["x_min"] - eps <= x <= p["x_max"] + eps:
             raise TrajectoryError(
                 f"path waypoint {i}: x = {x:g} m is outside the runway [{p['x_min']:g}, "
                 f"{p['x_max']:g}] m (x_min, x_max)"
             )
         y_lim = p["l_bridge"] / 2 - p["y_margin"]
-        if abs(y) > y_lim:
+        if abs(y) > y_lim + eps:
             raise TrajectoryError(
                 f"path waypoint {i}: y = {y:g} m is outside [{-y_lim:g}, {y_lim:g}] m "
                 f"(±(l_bridge/2 - y_margin), l_bridge = {p['l_bridge']:g} m, "
                 f"y_margin = {p['y_margin']:g} m)"
             )
-        if not p["l_rope_min"] <= -z <= p["l_rope_max"]:
+        if not p["l_rope_min"] - eps <= -z <= p["l_rope_max"] + eps:
             raise TrajectoryError(
                 f"path waypoint {i}: z = {z:g} m means rope length -z = {-z:g} m, outside "
                 f"[{p['l_rope_min']:g}, {p['l_rope_max']:g}] m (l_rope_min, l_rope_max); "
