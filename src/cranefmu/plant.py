@@ -156,6 +156,8 @@ PLANT_OUTPUTS: tuple[VarSpec, ...] = (
     VarSpec("x_load", "m", "true load position x (for evaluation, not for feedback)"),
     VarSpec("y_load", "m", "true load position y (for evaluation, not for feedback)"),
     VarSpec("z_load", "m", "true load position z (for evaluation, not for feedback)"),
+    VarSpec("skew_true", "m",
+            "true bridge skew x_bridge_left - x_bridge_right (for evaluation, not for feedback)"),
 )
 
 #: A drive force beyond this is a broken signal, not a command [N].
@@ -565,6 +567,7 @@ class CranePlantModel:
         out["x_load"] = xr + (xl - xr) * (0.5 + y / self.L) + ln * sx * cy
         out["y_load"] = y + ln * sy
         out["z_load"] = -ln * cx * cy
+        out["skew_true"] = xl - xr
         self._out = out
 
     def outputs(self) -> dict[str, float]:
