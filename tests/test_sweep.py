@@ -374,3 +374,52 @@ def test_interrupted_variants_are_not_recorded_and_run_on_resume(
     again = sw.run_sweep(spec, out, workers=2, resume=True, progress=False)
     assert sorted(again.ran) == ["g0002", "g0003"]
     check_small_sweep(again, in_workers=False)
+
+
+CRASHER = '''"""Test FMU: y = t; its do_step ends the whole process when parameter crash > 0.5."""
+import ctypes as _ctypes
+import os
+
+# Same pythonfmu 0.7.0 reference-count compensation as cranefmu.build's entry modules.
+_ctypes.pythonapi.Py_IncRef(_ctypes.py_object(globals()))
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real  # noqa: E402
+
+
+class Crasher(Fmi2Slave):
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.crash = 0.0
+        self.y = 0.0
+        self.register_variable(Real("crash", causality=Fmi2Causality.parameter,
+                                    variability=Fmi2Variability.tunable))
+        self.register_variable(Real("y", causality=Fmi2Causality.output))
+
+    def do_step(self, current_time, step_size):
+        if self.crash > 0.5:
+            os._exit(3)  # what a segfault in native code looks like to the master
+        self.y = current_time + step_size
+        return True
+'''
+
+
+def test_a_variant_that_kills_its_worker_fails_alone(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    (tmp_path / "Crasher.py").write_text(CRASHER)
+    subprocess.run([sys.executable, "-c", "import sys; from pythonfmu.builder import "
+                    "FmuBuilder; FmuBuilder.build_FMU(sys.argv[1], dest=sys.argv[2])",
+                    str(tmp_path / "Crasher.py"), str(tmp_path / "Crasher.fmu")],
+                   check=True, capture_output=True, cwd=tmp_path)
+    (tmp_path / "base.toml").write_text(
+        '[simulation]\nstop = 0.05\nstep = 0.01\n[fmus.c]\npath = "Crasher.fmu"\n')
+    (tmp_path / "s.toml").write_text(
+        '[sweep]\nbase = "base.toml"\n[grid]\n"c.crash" = [0.0, 0.0, 1.0, 0.0, 0.0]\n')
+    out = sw.run_sweep(sw.load_sweep(tmp_path / "s.toml"), tmp_path / "out", workers=2,
+                       progress=False)
+    status = {vid: r["status"] for vid, r in out.records.items()}
+    assert status == {"g0000": "ok", "g0001": "ok", "g0002": "failed", "g0003": "ok",
+                      "g0004": "ok"}
+    assert "worker process died" in out.records["g0002"]["error"]
+    assert len((tmp_path / "out" / sw.RESULTS_JSONL).read_text().splitlines()) == 5

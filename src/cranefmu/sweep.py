@@ -624,7 +624,15 @@ def _quiet() -> bool:
 
 
 def _iter_local(tasks: Sequence[dict], workers: int) -> Iterable[dict]:
-    """Run tasks in ``workers`` spawned processes; yield records as they finish."""
+    """Run tasks in ``workers`` spawned processes; yield records as they finish.
+
+    ``workers <= 1`` runs them one after another in this process (for debugging and
+    profiling; a crash inside an FMU then ends the sweep, whose finished variants are kept).
+    A worker process that dies (e.g. a crash inside an FMU's native code) breaks the whole
+    pool and it is unknown which variant caused it: the unfinished variants run again in a
+    new pool, and those hit by a second break each run alone, so only a variant that kills
+    its own worker is recorded as failed.
+    """
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
@@ -636,30 +644,30 @@ def _iter_local(tasks: Sequence[dict], workers: int) -> Iterable[dict]:
     # One BLAS thread per worker: the machine's cores are the workers.
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(var, "1")
-    pending = list(tasks)
-    retried: set[str] = set()
-    while pending:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
-            futs = {ex.submit(run_variant, t): t for t in pending}
-            pending = []
-            broken = False
+    ctx = mp.get_context("spawn")
+
+    def batch(batch_tasks: Sequence[dict], n: int, broken: list[dict]) -> Iterable[dict]:
+        with ProcessPoolExecutor(max_workers=n, mp_context=ctx) as ex:
+            futs = {ex.submit(run_variant, t): t for t in batch_tasks}
             for fut in as_completed(futs):
-                task = futs[fut]
                 try:
                     yield fut.result()
                 except BrokenProcessPool:
-                    # A worker died (e.g. a crash inside an FMU's native code): which task
-                    # caused it is unknown, so every unfinished one gets one more try.
-                    broken = True
-                    if task["id"] in retried:
-                        yield _crashed(task, "worker process died twice while running it")
-                    else:
-                        retried.add(task["id"])
-                        pending.append(task)
+                    broken.append(futs[fut])
                 except Exception as exc:  # e.g. an unpicklable result
-                    yield _crashed(task, f"{type(exc).__name__}: {exc}")
-            if broken:
-                ex.shutdown(wait=False, cancel_futures=True)
+                    yield _crashed(futs[fut], f"{type(exc).__name__}: {exc}")
+
+    first: list[dict] = []
+    yield from batch(tasks, workers, first)
+    second: list[dict] = []
+    if first:
+        yield from batch(first, min(workers, len(first)), second)
+    for task in second:
+        alone: list[dict] = []
+        yield from batch([task], 1, alone)
+        if alone:
+            yield _crashed(task, "the worker process died while running this variant (e.g. a "
+                           "crash inside an FMU's native code)")
 
 
 def _crashed(task: Mapping[str, Any], message: str) -> dict[str, Any]:
