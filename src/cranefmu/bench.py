@@ -382,7 +382,8 @@ def profile_run(system: Any, top: int = 20) -> str:
 
 def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bool = True,
           libcosim: bool = True, sweep: bool = True, profile: bool = False,
-          fmu_dir: Path | None = None, out: Any = sys.stdout) -> dict[str, Any]:
+          fmu_dir: Path | None = None, sweep_variants: int = 12, sweep_stop: float = 16.0,
+          out: Any = sys.stdout) -> dict[str, Any]:
     """Run every measurement and print the figures; return them as a dict.
 
     Times are CPU times unless called wall times: on a shared machine the wall time
@@ -452,10 +453,10 @@ def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bo
 
     if sweep:
         # Variants long enough that starting the worker processes (~1 s) is a small part.
-        sweep_stop = 8.0
-        tp = sweep_throughput(config, sweep_stop, fmu_dir=fmu_dir)
+        tp = sweep_throughput(config, sweep_stop, n_variants=sweep_variants, fmu_dir=fmu_dir)
         fig["sweep"] = tp
-        say(f"\nsweep throughput (6 variants, stop {sweep_stop:g} s, wall time): 1 worker "
+        say(f"\nsweep throughput ({sweep_variants} variants, stop {sweep_stop:g} s, wall time): "
+            "1 worker "
             f"{tp[1]['rate']:.3f} variants/s, 2 workers {tp[2]['rate']:.3f} variants/s, "
             f"speed-up {tp[2]['rate'] / tp[1]['rate']:.2f}x (target >= 1.7x; "
             f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}); a variant got "
@@ -474,7 +475,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         steps = [float(s) for s in args.steps.split(",")]
         bench(Path(args.config), steps, args.stop, floor=not args.no_floor,
               libcosim=not args.no_libcosim, sweep=not args.no_sweep, profile=args.profile,
-              fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None)
+              fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None,
+              sweep_variants=args.sweep_variants, sweep_stop=args.sweep_stop)
     except (CraneError, ValueError) as exc:
         print(f"cranefmu bench: error: {exc}", file=sys.stderr)
         return 2
@@ -496,6 +498,10 @@ def add_bench_commands(subparsers: Any) -> None:
     p.add_argument("--no-floor", action="store_true", help="skip the trivial-FMU floor")
     p.add_argument("--no-libcosim", action="store_true", help="skip libcosimpy")
     p.add_argument("--no-sweep", action="store_true", help="skip the sweep throughput")
+    p.add_argument("--sweep-variants", type=int, default=12,
+                   help="variants of the throughput sweep (default: 12)")
+    p.add_argument("--sweep-stop", type=float, default=16.0,
+                   help="simulated time of each throughput-sweep variant, s (default: 16)")
     p.add_argument("--profile", action="store_true", help="print a cProfile listing")
     p.set_defaults(func=_cmd_bench)
 
