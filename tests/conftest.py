@@ -7,14 +7,22 @@ with a logger that records every message (see :class:`FmuInstance`).
 from __future__ import annotations
 
 import ctypes
+import os
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 from cranefmu.build import available_fmus, build_all
 
 REPO = Path(__file__).resolve().parents[1]
+
+# CI sees the same property-test examples every run (a failure there is reproducible);
+# local runs keep exploring new examples.
+settings.register_profile("ci", derandomize=True, database=None)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 
 @pytest.fixture(scope="session")
