@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from hypothesis import settings
 
-from cranefmu.build import available_fmus, build_all
+from cranefmu.build import FMU_MODULES, build_all
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -35,8 +35,11 @@ def fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="session")
 def fmu_paths(fmu_dir: Path) -> dict[str, Path]:
-    """Model name -> path of its freshly built FMU."""
-    return {name: fmu_dir / f"{name}.fmu" for name in available_fmus()}
+    """Model name -> path of its freshly built FMU (every model of the project)."""
+    paths = {name: fmu_dir / f"{name}.fmu" for name in FMU_MODULES}
+    missing = [name for name, p in paths.items() if not p.is_file()]
+    assert not missing, f"cranefmu build did not produce: {', '.join(missing)}"
+    return paths
 
 
 @pytest.fixture(scope="session")

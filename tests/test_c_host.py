@@ -91,8 +91,6 @@ def test_drive_follows_the_first_order_lag(host, fmus) -> None:
 
 
 def test_plant_hoist_pays_out_rope_and_the_load_hangs(host, fmus) -> None:
-    if "CranePlant" not in fmus:
-        pytest.skip("CranePlant.fmu not built in this checkout")
     p = fmus["CranePlant"]
     res = p.run(host, "init 0", "get F_rope z_load l_rope", "set v_hoist_ref 0.2",
                 "step 100 0.01", "get l_rope z_load F_rope x_load", "end")

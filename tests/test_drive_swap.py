@@ -27,17 +27,9 @@ DRIVE_OF = {"F_trolley": "drive_trolley", "F_bridge_right": "drive_bridge_right"
 T_DRIVE = 0.01
 
 
-@pytest.fixture(scope="module")
-def crane_fmus(fmu_dir: Path, fmu_paths: dict[str, Path]) -> Path:
-    missing = {"CranePlant", "CraneController", "CraneTrajectory", "Drive"} - set(fmu_paths)
-    if missing:
-        pytest.skip(f"FMUs not in this checkout yet: {', '.join(sorted(missing))}")
-    return fmu_dir
-
-
-def test_swap_is_the_reference_scenario_plus_drives(crane_fmus: Path) -> None:
-    swap = load_config(SWAP, fmu_dir=crane_fmus)
-    ref = load_config(REFERENCE, fmu_dir=crane_fmus)
+def test_swap_is_the_reference_scenario_plus_drives(fmu_dir: Path) -> None:
+    swap = load_config(SWAP, fmu_dir=fmu_dir)
+    ref = load_config(REFERENCE, fmu_dir=fmu_dir)
     by_name = {f.name: f for f in swap.system.fmus}
     for spec in ref.system.fmus:
         assert by_name[spec.name].path == spec.path
@@ -51,8 +43,8 @@ def test_swap_is_the_reference_scenario_plus_drives(crane_fmus: Path) -> None:
     assert swap.metrics.limits == ref.metrics.limits
 
 
-def test_drives_sit_between_controller_and_plant(crane_fmus: Path) -> None:
-    swap = load_config(SWAP, fmu_dir=crane_fmus)
+def test_drives_sit_between_controller_and_plant(fmu_dir: Path) -> None:
+    swap = load_config(SWAP, fmu_dir=fmu_dir)
     conns = {(c.dst_inst, c.dst_var): (c.src_inst, c.src_var)
              for c in check_system(swap.system)["connections"]}
     for force, drive in DRIVE_OF.items():
@@ -64,13 +56,13 @@ def test_drives_sit_between_controller_and_plant(crane_fmus: Path) -> None:
     assert conns[("controller", "x_ref")] == ("trajectory", "x_ref")
 
 
-def test_each_drive_delivers_the_lag_of_its_command(crane_fmus: Path) -> None:
+def test_each_drive_delivers_the_lag_of_its_command(fmu_dir: Path) -> None:
     """2 s of the swap (motion from 1 s): F[k+1] = a F[k] + (1 - a) u[k], a = exp(-h/T).
 
     The drives step before the controller (fewest inputs inside the loop), so over
     ``[t_k, t_k + h]`` each drive sees the command the controller produced at ``t_k``.
     """
-    swap = load_config(SWAP, {"stop": 2.0}, fmu_dir=crane_fmus)
+    swap = load_config(SWAP, {"stop": 2.0}, fmu_dir=fmu_dir)
     res = simulate_system(swap.system)
     order = res.meta["order"]
     assert order.index("controller") > max(order.index(d) for d in DRIVE_OF.values())
@@ -86,9 +78,9 @@ def test_each_drive_delivers_the_lag_of_its_command(crane_fmus: Path) -> None:
 
 
 @pytest.mark.slow
-def test_tracking_with_drives_meets_the_target(crane_fmus: Path) -> None:
+def test_tracking_with_drives_meets_the_target(fmu_dir: Path) -> None:
     """The full 32 s reference path with the drives: max 3-D error <= 2 cm (paper target)."""
-    swap = load_config(SWAP, fmu_dir=crane_fmus)
+    swap = load_config(SWAP, fmu_dir=fmu_dir)
     swap.system.record = [f"plant.{v}" for v in ("x_load", "y_load", "z_load", "phi_x",
                                                  "phi_y", "x_bridge_right",
                                                  "x_bridge_left")] + \

@@ -20,8 +20,6 @@ from cranefmu.osp import OspError, simulate_ssp_libcosim
 from cranefmu.ssp import export_ssp, load_ssp
 from test_ssp import H, T, chain, expected_chain
 
-pytest.importorskip("libcosimpy")
-
 
 def test_libcosim_runs_the_drive_chain_like_the_master(fmu_paths: dict[str, Path],
                                                         tmp_path: Path) -> None:
@@ -90,21 +88,13 @@ def _load_error(a: Any, b: Any, b_offset: int) -> np.ndarray:
     return np.sqrt(sum((a[c] - b[c][b_offset:]) ** 2 for c in LOAD))
 
 
-@pytest.fixture(scope="module")
-def crane_fmus(fmu_dir: Path, fmu_paths: dict[str, Path]) -> Path:
-    missing = {"CranePlant", "CraneController", "CraneTrajectory", "Drive"} - set(fmu_paths)
-    if missing:
-        pytest.skip(f"FMUs not in this checkout yet: {', '.join(sorted(missing))}")
-    return fmu_dir
-
-
 @pytest.mark.parametrize("config", ["reference_xyz", "drive_swap"])
-def test_libcosim_runs_the_crane_like_the_master(crane_fmus: Path, tmp_path: Path,
+def test_libcosim_runs_the_crane_like_the_master(fmu_dir: Path, tmp_path: Path,
                                                  config: str) -> None:
     from cranefmu.config import load_config
 
     scenario = load_config(REPO / "sim_configs" / f"{config}.toml", {"stop": CRANE_STOP},
-                           fmu_dir=crane_fmus)
+                           fmu_dir=fmu_dir)
     ssp = export_ssp(scenario.system, tmp_path / f"{config}.ssp")
     osp = simulate_ssp_libcosim(ssp, record=LOAD + REF)
     system = load_ssp(ssp, extract_to=tmp_path / "x")
@@ -125,7 +115,7 @@ def test_libcosim_runs_the_crane_like_the_master(crane_fmus: Path, tmp_path: Pat
     assert track.max() <= 0.02
 
 
-def test_fmpy_ssp_runner_cannot_start_the_crane(crane_fmus: Path, tmp_path: Path) -> None:
+def test_fmpy_ssp_runner_cannot_start_the_crane(fmu_dir: Path, tmp_path: Path) -> None:
     """Documented limitation (docs/using-the-fmus.md): fmpy 0.3.32's simulate_ssp starts
     every connected input at 0 (no initial exchange), so the controller gets l_rope = 0 at
     the first step and refuses it; it also cannot set the trajectory's String ``path``.
@@ -136,7 +126,7 @@ def test_fmpy_ssp_runner_cannot_start_the_crane(crane_fmus: Path, tmp_path: Path
     from cranefmu.ssp import SspError, fmpy_parameter_set
 
     scenario = load_config(REPO / "sim_configs" / "reference_xyz.toml", {"stop": 0.01},
-                           fmu_dir=crane_fmus)
+                           fmu_dir=fmu_dir)
     ssp = export_ssp(scenario.system, tmp_path / "ref.ssp")
     with pytest.raises(SspError, match="trajectory.path"):
         fmpy_parameter_set(ssp)

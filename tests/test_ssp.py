@@ -239,8 +239,6 @@ def test_fmpy_cannot_set_string_parameters(fmu_paths: dict[str, Path], tmp_path:
     from fmpy.ssp.simulation import simulate_ssp
     from fmpy.ssp.ssd import Parameter, ParameterSet
 
-    if "CraneTrajectory" not in fmu_paths:
-        pytest.skip("CraneTrajectory.fmu not in this checkout yet")
     path = '[{"t": 0, "x": 1.0, "y": 0.0, "z": -2.0}, {"t": 5, "x": 2.0, "y": 0.0, "z": -2.0}]'
     system = System(fmus=[FmuSpec("trajectory", fmu_paths["CraneTrajectory"],
                                   {"path": path})], stop=0.01)
@@ -287,8 +285,6 @@ def test_cli_export_then_run_the_archive(fmu_dir: Path, fmu_paths: dict[str, Pat
     from cranefmu.config import load_config
     from cranefmu.results import Results
 
-    if not {"CranePlant", "CraneController", "CraneTrajectory"} <= set(fmu_paths):
-        pytest.skip("crane FMUs not in this checkout yet")
     config = Path(__file__).resolve().parents[1] / "sim_configs" / "reference_xyz.toml"
     ssp = tmp_path / "ref.ssp"
     assert main(["export-ssp", str(config), str(ssp), "--fmu-dir", str(fmu_dir),

@@ -6,12 +6,10 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import pytest
+import distributed
 
 from cranefmu import sweep as sw
 from test_sweep import check_small_sweep, small_sweep  # tests/ is on sys.path under pytest
-
-distributed = pytest.importorskip("distributed")
 
 
 def test_small_sweep_on_a_dask_local_cluster(tmp_path: Path,
