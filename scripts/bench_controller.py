@@ -35,10 +35,14 @@ from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from cranefmu.build import build_fmu
-from cranefmu.control.controller import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, CraneController
-from cranefmu.control.feedforward import state_transformation
-from cranefmu.plant import CranePlantModel
-from cranefmu.trajectory import REFERENCE_PATH, TRAJECTORY_OUTPUTS, Trajectory
+from cranefmu.runtime.control.controller import (
+    CONTROLLER_INPUTS,
+    CONTROLLER_OUTPUTS,
+    CraneController,
+)
+from cranefmu.runtime.control.feedforward import state_transformation
+from cranefmu.runtime.plant import CranePlantModel
+from cranefmu.runtime.trajectory import REFERENCE_PATH, TRAJECTORY_OUTPUTS, Trajectory
 
 H = 1e-3
 PLANT = {"x_bridge0": 4.0, "y_trolley0": -2.0, "l_rope0": 3.5, "m_load": 2100.0,

@@ -28,7 +28,7 @@ from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from cranefmu.build import build_fmu
-from cranefmu.plant import PLANT_INPUTS, PLANT_OUTPUTS, CranePlantModel
+from cranefmu.runtime.plant import PLANT_INPUTS, PLANT_OUTPUTS, CranePlantModel
 
 START = {"phi_x0": 0.05, "phi_y0": 0.05, "y_trolley0": -1.0, "skew_max": 1.0}
 

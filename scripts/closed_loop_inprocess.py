@@ -18,10 +18,10 @@ import time
 from collections.abc import Mapping
 from typing import Any
 
-from cranefmu.control.controller import CraneController
-from cranefmu.drive import DriveModel
-from cranefmu.plant import CranePlantModel
-from cranefmu.trajectory import Trajectory
+from cranefmu.runtime.control.controller import CraneController
+from cranefmu.runtime.drive import DriveModel
+from cranefmu.runtime.plant import CranePlantModel
+from cranefmu.runtime.trajectory import Trajectory
 
 REFERENCE_PATH = [
     {"t": 0, "x": 4.0, "y": -2.0, "z": -3.5}, {"t": 1, "x": 4.0, "y": -2.0, "z": -3.5},

@@ -1,6 +1,6 @@
 """Development-time derivation of the crane plant's equations of motion with sympy.
 
-Builds the Lagrangian of the model described in :mod:`cranefmu.plant` (bridge rod with
+Builds the Lagrangian of the model described in :mod:`cranefmu.runtime.plant` (bridge rod with
 two drives, trolley, 3-D pendulum with a driven rope length ``l(t)``), derives Lagrange's
 equations ``d/dt ∂T/∂q̇ − ∂T/∂q + ∂V/∂q = Q`` and compares the resulting accelerations and
 the rope force with the hand-written numeric code of ``CranePlantModel`` at random states.
@@ -95,7 +95,7 @@ def derive() -> tuple[Callable, Callable]:
 def main() -> None:
     import numpy as np
 
-    from cranefmu.plant import CranePlantModel
+    from cranefmu.runtime.plant import CranePlantModel
 
     qdd_fn, tension_fn = derive()
     rng = np.random.default_rng(1)

@@ -2,10 +2,10 @@
 
 For each axis (y: trolley 1200 kg; x: bridge + trolley 6200 kg) prints the smallest damping
 ratio and the largest real part of the poles of the linearised error dynamics
-(:func:`cranefmu.control.pbc.linearised_axis_closed_loop`) over an N x N grid of load mass
+(:func:`cranefmu.runtime.control.pbc.linearised_axis_closed_loop`) over an N x N grid of load mass
 100-5100 kg and rope length 0.5-5 m (corners included) and over the cell midpoints, for
 
-* the gain schedule (:class:`cranefmu.control.scheduling.GainSchedule`, default design),
+* the gain schedule (:class:`cranefmu.runtime.control.scheduling.GainSchedule`, default design),
 * the paper's fixed form ``a1 = a3 = c/l_max, a2 = m`` with the best (c, m, K, K_d) of a
   seeded log-uniform random search among the choices that keep the design conditions on the
   grid (ranked by min(damping/0.4, real part/-0.3)),
@@ -25,8 +25,8 @@ import argparse
 
 import numpy as np
 
-from cranefmu.control.pbc import AxisModel, PbcGains, check_design_conditions, linear_gains
-from cranefmu.control.scheduling import (
+from cranefmu.runtime.control.pbc import AxisModel, PbcGains, check_design_conditions, linear_gains
+from cranefmu.runtime.control.scheduling import (
     REAL_PART_MAX,
     ZETA_MIN,
     GainSchedule,
@@ -34,7 +34,7 @@ from cranefmu.control.scheduling import (
     paper_fixed_gains,
     worst_pole,
 )
-from cranefmu.errors import DesignConditionError
+from cranefmu.runtime.errors import DesignConditionError
 
 AXES = {"y (trolley, m_k = 1200 kg)": 1200.0, "x (bridge + trolley, m_k = 6200 kg)": 6200.0}
 M_RANGE = (100.0, 5100.0)

@@ -111,8 +111,8 @@ class RssSampler:
 
 
 def soak_run(args: argparse.Namespace) -> None:
-    from cranefmu.config import load_config
-    from cranefmu.master import simulate_system
+    from cranefmu.cosim.config import load_config
+    from cranefmu.cosim.master import simulate_system
 
     duration = args.measure_only if args.measure_only else args.hours * 3600.0
     overrides = {
@@ -214,8 +214,8 @@ def soak_leak(args: argparse.Namespace) -> None:
 
 
 def soak_runs(args: argparse.Namespace) -> None:
-    from cranefmu.config import load_config
-    from cranefmu.master import simulate_system
+    from cranefmu.cosim.config import load_config
+    from cranefmu.cosim.master import simulate_system
 
     fmu_dir = Path(args.fmu_dir) if args.fmu_dir else None
     scenario = load_config(REFERENCE, {"stop": args.run_stop, "simulation.decimation": 100},

@@ -1,4 +1,4 @@
-"""The benchmark's machinery (cranefmu.bench), checked for what it counts, never for speed:
+"""The benchmark's machinery (cranefmu.tools.bench), checked for what it counts, never for speed:
 FMI call timing through the master and the trivial stand-in FMUs of the floor measurement."""
 
 from __future__ import annotations
@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from cranefmu import bench
-from cranefmu.master import FmuSpec, System, read_model_description, simulate_system
+from cranefmu.tools import bench
+from cranefmu.cosim.master import FmuSpec, System, read_model_description, simulate_system
 
 
 def _chain(drive: Path, stop: float = 0.1) -> System:
@@ -20,7 +20,7 @@ def _chain(drive: Path, stop: float = 0.1) -> System:
 
 def test_timed_master_counts_every_fmi_call_and_leaves_the_master_unchanged(
         fmu_paths: dict[str, Path]) -> None:
-    from cranefmu import master
+    from cranefmu.cosim import master
 
     system = _chain(fmu_paths["Drive"])
     original = master._Slave

@@ -16,15 +16,14 @@ from fmpy.validation import validate_fmu
 
 import cranefmu.build as build
 from cranefmu.build import (
-    NOT_BUNDLED,
-    PACKAGE_DIR,
+    RUNTIME_DIR,
     available_fmus,
     bundled_files,
     package_tag,
     parse_unit,
     patch_model_description,
 )
-from cranefmu.params import ParamSpec, VarSpec
+from cranefmu.runtime.params import ParamSpec, VarSpec
 
 LAG_LINE = "(1.0 - math.exp(-h / self.T_drive))"
 
@@ -32,9 +31,9 @@ LAG_LINE = "(1.0 - math.exp(-h / self.T_drive))"
 def copy_package(root: Path, patch: bool) -> Path:
     """A copy of the package under ``root/src``; with ``patch`` the drive lag runs twice as fast."""
     dst = root / "src" / "cranefmu"
-    shutil.copytree(PACKAGE_DIR, dst, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(RUNTIME_DIR.parent, dst, ignore=shutil.ignore_patterns("__pycache__"))
     if patch:
-        drive = dst / "drive.py"
+        drive = dst / "runtime" / "drive.py"
         text = drive.read_text()
         assert LAG_LINE in text
         drive.write_text(text.replace(LAG_LINE, "(1.0 - math.exp(-2.0 * h / self.T_drive))"))
@@ -115,15 +114,13 @@ def test_fmus_sharing_a_bundle_survive_deleted_extractions(fmu_paths) -> None:
 
 def test_fmu_contains_only_what_it_needs(fmu_paths) -> None:
     tag = package_tag()
-    expected_py = {f"resources/{tag}/{p.relative_to(PACKAGE_DIR).as_posix()}"
+    expected_py = {f"resources/{tag}/{p.relative_to(RUNTIME_DIR).as_posix()}"
                    for p in bundled_files()}
     for name, path in fmu_paths.items():
         names = set(zipfile.ZipFile(path).namelist())
         bundled = {n for n in names if n.startswith(f"resources/{tag}/")}
         assert bundled == expected_py, name
         assert not any("__pycache__" in n or n.endswith((".pyc", ".c")) for n in names), name
-        for tool in NOT_BUNDLED:
-            assert f"resources/{tag}/{tool}" not in names
         top = {n.split("/")[1] for n in names if n.startswith("resources/")}
         entry = [n for n in top if n.endswith(".py")]
         assert top == {tag, "pythonfmu", "slavemodule.txt", *entry} and len(entry) == 1
@@ -136,8 +133,8 @@ def test_fmu_contains_only_what_it_needs(fmu_paths) -> None:
 
 
 def test_bundled_files_exclude_master_side_tools() -> None:
-    rel = {p.relative_to(PACKAGE_DIR).as_posix() for p in bundled_files()}
-    assert "build.py" not in rel and "cli.py" not in rel
+    rel = {p.relative_to(RUNTIME_DIR).as_posix() for p in bundled_files()}
+    assert not any(r.startswith(("cosim/", "build/", "cli", "sweep", "tools/")) for r in rel)
     assert {"__init__.py", "errors.py", "params.py", "fmus/base.py"} <= rel
 
 
@@ -185,7 +182,7 @@ def test_real_without_unit_is_a_build_error(fmu_paths) -> None:
 
 
 def test_patching_is_idempotent(fmu_paths) -> None:
-    from cranefmu.fmus.drive_fmu import Drive
+    from cranefmu.runtime.fmus.drive_fmu import Drive
 
     xml = zipfile.ZipFile(fmu_paths["Drive"]).read("modelDescription.xml")
     twice = patch_model_description(xml, Drive, package_tag(), native=True)
@@ -261,7 +258,7 @@ def test_fmu_warns_when_another_pythonfmu_serves_it(monkeypatch) -> None:
     import pythonfmu
     from pythonfmu.enums import Fmi2Status
 
-    from cranefmu.fmus.drive_fmu import Drive
+    from cranefmu.runtime.fmus.drive_fmu import Drive
 
     assert not [m for m in Drive(instance_name="ok").log_queue if m.status == Fmi2Status.warning]
     monkeypatch.setattr(pythonfmu, "__version__", "0.6.9")
@@ -271,8 +268,8 @@ def test_fmu_warns_when_another_pythonfmu_serves_it(monkeypatch) -> None:
 
 
 def test_non_json_hidden_state_is_refused_with_a_clear_message() -> None:
-    from cranefmu.errors import CraneError
-    from cranefmu.fmus.drive_fmu import Drive
+    from cranefmu.runtime.errors import CraneError
+    from cranefmu.runtime.fmus.drive_fmu import Drive
 
     d = Drive(instance_name="x")
     d.exit_initialization_mode()

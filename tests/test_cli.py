@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from cranefmu.cli import main
-from cranefmu.results import Results
+from cranefmu.cosim.results import Results
 from fmus_for_tests import build_test_fmu
 
 REPO = Path(__file__).resolve().parents[1]
@@ -220,8 +220,8 @@ def test_reference_scenario_meets_the_accuracy_bounds(fmu_dir, tmp_path) -> None
 
 
 def test_run_accepts_an_ssp_archive_with_overrides(fmu_dir, tmp_path) -> None:
-    from cranefmu.master import FmuSpec, System
-    from cranefmu.ssp import export_ssp
+    from cranefmu.cosim.master import FmuSpec, System
+    from cranefmu.cosim.ssp import export_ssp
 
     system = System(fmus=[FmuSpec("d", fmu_dir / "Drive.fmu",
                                   {"T_drive": 0.0, "dF_max": 1e9, "F_ref": 5.0})], stop=0.01)

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cranefmu.master import FmuSpec, System, simulate_system
+from cranefmu.cosim.master import FmuSpec, System, simulate_system
 
 REFERENCE_PATH = [
     {"t": 0, "x": 4.0, "y": -2.0, "z": -3.5}, {"t": 1, "x": 4.0, "y": -2.0, "z": -3.5},

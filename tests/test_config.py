@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from cranefmu.config import ConfigError, apply_overrides, load_config
-from cranefmu.plant import PLANT_PARAMS
+from cranefmu.cosim.config import ConfigError, apply_overrides, load_config
+from cranefmu.runtime.plant import PLANT_PARAMS
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIGS = REPO / "sim_configs"

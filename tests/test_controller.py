@@ -12,14 +12,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cranefmu.control.controller import (
+from cranefmu.runtime.control.controller import (
     CONTROLLER_INPUTS,
     CONTROLLER_OUTPUTS,
     CraneController,
 )
-from cranefmu.control.feedforward import state_transformation
-from cranefmu.errors import DesignConditionError, ParameterError, TrajectoryError
-from cranefmu.trajectory import Trajectory
+from cranefmu.runtime.control.feedforward import state_transformation
+from cranefmu.runtime.errors import DesignConditionError, ParameterError, TrajectoryError
+from cranefmu.runtime.trajectory import Trajectory
 
 G = 9.81
 PATH = [{"t": 0, "x": 4.0, "y": -2.0, "z": -3.5}, {"t": 1, "x": 4.0, "y": -2.0, "z": -3.5},
@@ -239,7 +239,7 @@ def test_hoist_integral_removes_speed_droop_and_does_not_wind_up() -> None:
     """First-order hoist drive with a constant speed droop (its friction against its speed
     loop): P control alone leaves e = droop / k, the integral removes it; a saturated
     command does not wind the integral up."""
-    from cranefmu.control.hoist import HoistController
+    from cranefmu.runtime.control.hoist import HoistController
 
     def run(k_i: float, v_max: float, l_target: float, T: float) -> tuple[float, float]:
         hc = HoistController(k_hoist=8.0, k_hoist_i=k_i, T_hoist=0.05, v_max=v_max,
@@ -267,7 +267,7 @@ def test_skew_stays_small_with_unequal_drive_friction_and_eccentric_trolley() ->
     left drive, left drive friction 2.5x the right one (the controller models them
     equal): the true skew stays far below 5 mm and the skew observer finds the friction
     difference (positive: left needs more force)."""
-    from cranefmu.plant import CranePlantModel
+    from cranefmu.runtime.plant import CranePlantModel
 
     path = [{"t": 0, "x": 4.0, "y": 3.5, "z": -2.0}, {"t": 0.5, "x": 4.0, "y": 3.5, "z": -2.0},
             {"t": 9.5, "x": 8.0, "y": 3.5, "z": -2.0}]
@@ -304,7 +304,7 @@ def test_skew_stays_small_with_unequal_drive_friction_and_eccentric_trolley() ->
 @pytest.mark.parametrize(("key", "value"), [("phi_y", 1.7), ("l_rope", -0.1),
                                             ("F_rope", float("nan"))])
 def test_implausible_measurement_refused(key: str, value: float) -> None:
-    from cranefmu.errors import InputError
+    from cranefmu.runtime.errors import InputError
 
     c = CraneController()
     inp = _on_trajectory(0.0)

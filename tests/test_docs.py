@@ -5,14 +5,14 @@ from __future__ import annotations
 from pathlib import Path
 
 from cranefmu.build import FMU_MODULES
-from cranefmu.docs import render
+from cranefmu.tools.docs import render
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "interface.md"
 
 
 def test_interface_reference_is_up_to_date() -> None:
     assert DOC.read_text() == render(), (
-        "docs/interface.md is out of date: run `python -m cranefmu.docs`"
+        "docs/interface.md is out of date: run `python -m cranefmu.tools.docs`"
     )
 
 

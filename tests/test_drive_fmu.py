@@ -1,6 +1,6 @@
 """Drive.fmu through fmpy against the analytic response of its model.
 
-Drive (cranefmu.drive): T dF/dt = sat(F_ref, ±F_max) - F, |dF/dt| <= dF_max, exact per step
+Drive (cranefmu.runtime.drive): T dF/dt = sat(F_ref, ±F_max) - F, |dF/dt| <= dF_max, exact per step
 for a constant command. With only the lag active, after n steps of h from F0 with command
 c: F = c + (F0 - c) exp(-n h / T).
 """

@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cranefmu.config import load_config
-from cranefmu.master import check_system, simulate_system
-from cranefmu.metrics import compute_metrics
+from cranefmu.analysis.metrics import compute_metrics
+from cranefmu.cosim.config import load_config
+from cranefmu.cosim.master import check_system, simulate_system
 
 REPO = Path(__file__).resolve().parents[1]
 SWAP = REPO / "sim_configs" / "drive_swap.toml"

@@ -1,7 +1,7 @@
 """The hot paths written out on floats agree with the general implementations.
 
 The controller's state transformation uses order-2 derivative rules on floats instead of
-:class:`cranefmu.control.jets.Jet` objects (speed, issue 7); here it is compared with the
+:class:`cranefmu.runtime.control.jets.Jet` objects (speed, issue 7); here it is compared with the
 same transformation written with jets (an independent implementation of the derivative
 rules, itself checked against sympy in ``test_feedforward.py``).
 """
@@ -13,10 +13,10 @@ import math
 import numpy as np
 import pytest
 
-from cranefmu.control import jets
-from cranefmu.control.feedforward import state_transformation
-from cranefmu.control.jets import Jet
-from cranefmu.trajectory import REFERENCE_PATH, Trajectory
+import jets
+from cranefmu.runtime.control.feedforward import state_transformation
+from cranefmu.runtime.trajectory import REFERENCE_PATH, Trajectory
+from jets import Jet
 
 G = 9.81
 
@@ -83,8 +83,8 @@ def test_get_set_real_fast_paths_match_pythonfmu_getters_and_setters() -> None:
     write like its setters, and parameters still go through the checked setter."""
     from pythonfmu import Fmi2Slave
 
-    from cranefmu.errors import ParameterError
-    from cranefmu.fmus.plant_fmu import CranePlant
+    from cranefmu.runtime.errors import ParameterError
+    from cranefmu.runtime.fmus.plant_fmu import CranePlant
 
     s = _slave(CranePlant)
     vr = {v.name: k for k, v in s.vars.items()}
@@ -107,7 +107,7 @@ def test_get_set_real_fast_paths_match_pythonfmu_getters_and_setters() -> None:
 
 
 def test_get_real_of_a_string_variable_is_still_a_type_error() -> None:
-    from cranefmu.fmus.trajectory_fmu import CraneTrajectory
+    from cranefmu.runtime.fmus.trajectory_fmu import CraneTrajectory
 
     s = _slave(CraneTrajectory)
     vr = {v.name: k for k, v in s.vars.items()}

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from cranefmu.control import jets
-from cranefmu.control.bridge import force_split
-from cranefmu.control.feedforward import (
+import jets
+from cranefmu.runtime.control.bridge import force_split
+from cranefmu.runtime.control.feedforward import (
     inverse_dynamics_linear,
     inverse_dynamics_x,
     inverse_dynamics_y,
@@ -19,12 +19,12 @@ from cranefmu.control.feedforward import (
     u_ff,
     yaw_torque_feedforward,
 )
-from cranefmu.control.jets import Jet
-from cranefmu.control.pbc import AxisModel, u_pbc
-from cranefmu.control.scheduling import GainSchedule
-from cranefmu.friction import friction_force
-from cranefmu.plant import CranePlantModel
-from cranefmu.trajectory import Trajectory
+from cranefmu.runtime.control.pbc import AxisModel, u_pbc
+from cranefmu.runtime.control.scheduling import GainSchedule
+from cranefmu.runtime.friction import friction_force
+from cranefmu.runtime.plant import CranePlantModel
+from cranefmu.runtime.trajectory import Trajectory
+from jets import Jet
 
 REFERENCE_PATH = [
     {"t": 0, "x": 4.0, "y": -2.0, "z": -3.5}, {"t": 1, "x": 4.0, "y": -2.0, "z": -3.5},

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from cranefmu.friction import friction_force, friction_param_specs, friction_slope_max
-from cranefmu.plant import CranePlantModel
+from cranefmu.runtime.friction import friction_force, friction_param_specs, friction_slope_max
+from cranefmu.runtime.plant import CranePlantModel
 
 FC, CV, FS, VS, VE = 400.0, 300.0, 150.0, 0.02, 1e-3
 

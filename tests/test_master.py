@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cranefmu.master import (
+from cranefmu.cosim.master import (
     Connection,
     CoSimulationError,
     FmuSpec,
@@ -19,7 +19,7 @@ from cranefmu.master import (
     simulate_system,
     stepping_order,
 )
-from cranefmu.results import Results
+from cranefmu.cosim.results import Results
 from fmus_for_tests import build_test_fmu
 
 H = 1e-3
@@ -292,7 +292,7 @@ def test_a_test_fmu_reporting_an_error_is_named_with_its_message(step_fmu, drive
 _INIT_FAILURE = """
 import sys
 from pathlib import Path
-from cranefmu.master import CoSimulationError, FmuSpec, System, simulate_system
+from cranefmu.cosim.master import CoSimulationError, FmuSpec, System, simulate_system
 try:
     simulate_system(System(fmus=[FmuSpec("d", Path(sys.argv[1]), {"T_drive": -1.0})],
                            stop=0.01))
@@ -343,7 +343,7 @@ def test_timing_in_the_crane_loop(fmu_paths, algorithm):
     """What each FMU reads, recorded from its own inputs: in Gauss-Seidel the controller
     reads the plant measurement and the reference of the same instant; in Jacobi those of
     one step earlier. The plant applies the command computed one step before either way."""
-    from cranefmu.config import load_config
+    from cranefmu.cosim.config import load_config
 
     fmu_dir = fmu_paths["CranePlant"].parent
     sc = load_config(Path(__file__).resolve().parents[1] / "sim_configs" / "reference_xyz.toml",

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from cranefmu.control.observer import DisturbanceObserver, LoadMassEstimator
+from cranefmu.runtime.control.observer import DisturbanceObserver, LoadMassEstimator
 
 
 def _simulate(obs: DisturbanceObserver, m: float, d_of_t, u_of_t, h: float, T: float,

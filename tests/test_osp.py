@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from cranefmu.master import simulate_system
-from cranefmu.osp import OspError, simulate_ssp_libcosim
-from cranefmu.ssp import export_ssp, load_ssp
+from cranefmu.cosim.master import simulate_system
+from cranefmu.cosim.osp import OspError, simulate_ssp_libcosim
+from cranefmu.cosim.ssp import export_ssp, load_ssp
 from test_ssp import H, T, chain, expected_chain
 
 
@@ -91,7 +91,7 @@ def _load_error(a: Any, b: Any, b_offset: int) -> np.ndarray:
 @pytest.mark.parametrize("config", ["reference_xyz", "drive_swap"])
 def test_libcosim_runs_the_crane_like_the_master(fmu_dir: Path, tmp_path: Path,
                                                  config: str) -> None:
-    from cranefmu.config import load_config
+    from cranefmu.cosim.config import load_config
 
     scenario = load_config(REPO / "sim_configs" / f"{config}.toml", {"stop": CRANE_STOP},
                            fmu_dir=fmu_dir)
@@ -122,8 +122,8 @@ def test_fmpy_ssp_runner_cannot_start_the_crane(fmu_dir: Path, tmp_path: Path) -
     """
     from fmpy.ssp.simulation import simulate_ssp
 
-    from cranefmu.config import load_config
-    from cranefmu.ssp import SspError, fmpy_parameter_set
+    from cranefmu.cosim.config import load_config
+    from cranefmu.cosim.ssp import SspError, fmpy_parameter_set
 
     scenario = load_config(REPO / "sim_configs" / "reference_xyz.toml", {"stop": 0.01},
                            fmu_dir=fmu_dir)

@@ -1,6 +1,6 @@
 """The IDA-PBC law against the paper's derivation, redone symbolically (sympy).
 
-Independent of :mod:`cranefmu.control.pbc`: the expected values are computed here from the
+Independent of :mod:`cranefmu.runtime.control.pbc`: the expected values are computed here from the
 definitions (eqs. 2-14 and the chosen V_d of eqs. 16/19), then compared with the module's
 numerical functions at random points.
 """
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from cranefmu.control.pbc import AxisModel, PbcGains, design_quantities, u_di, u_ev, u_pbc
+from cranefmu.runtime.control.pbc import AxisModel, PbcGains, design_quantities, u_di, u_ev, u_pbc
 
 m_k, m_l, l, g = sp.symbols("m_k m_l l_s g", positive=True)
 a1, a2, a3, K, Kd = sp.symbols("a1 a2 a3 K K_d", real=True)

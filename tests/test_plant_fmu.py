@@ -14,7 +14,7 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
-from cranefmu.plant import PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMS, CranePlantModel
+from cranefmu.runtime.plant import PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMS, CranePlantModel
 
 INPUT_NAMES = [v.name for v in PLANT_INPUTS]
 OUTPUT_NAMES = [v.name for v in PLANT_OUTPUTS]

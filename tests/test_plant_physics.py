@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from cranefmu.errors import InputError, ParameterError, WorkspaceLimitError
-from cranefmu.friction import friction_force
-from cranefmu.plant import PLANT_OUTPUTS, PLANT_PARAMS, CranePlantModel
+from cranefmu.runtime.errors import InputError, ParameterError, WorkspaceLimitError
+from cranefmu.runtime.friction import friction_force
+from cranefmu.runtime.plant import PLANT_OUTPUTS, PLANT_PARAMS, CranePlantModel
 
 REPO = Path(__file__).resolve().parents[1]
 G = 9.81

@@ -5,7 +5,7 @@ pythonfmu's C layer shows as a failed test with the child's exit code, and the t
 checks every call the child reported (not only its exit code).
 
 Why the long run of refusals: pythonfmu 0.7.0 released three references every time a
-Python exception reached its C layer (see ``cranefmu.fmus.base._restore_c_references``);
+Python exception reached its C layer (see ``cranefmu.runtime.fmus.base._restore_c_references``);
 the second refused call on an instance crashed the host. Forty refusals in a row followed by
 normal stepping and freeInstance guard against that coming back.
 """
@@ -113,7 +113,7 @@ def test_many_refused_calls_in_a_row_leave_the_instance_working(fmu_extracted,
 def test_refused_calls_leave_the_python_reference_counts_unchanged(fmu_extracted,
                                                                    model: str) -> None:
     # pythonfmu releases three references per exception that reaches its C layer; the
-    # FMU gives them back (cranefmu.fmus.base._restore_c_references). Refusals of four
+    # FMU gives them back (cranefmu.runtime.fmus.base._restore_c_references). Refusals of four
     # kinds (unknown value reference, fixed parameter after initialisation, refused
     # initialisation after a reset, bad input) must leave every count where it was.
     from cranefmu.build import fmu_class

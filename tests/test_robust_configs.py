@@ -28,7 +28,7 @@ import pytest
 from hypothesis import HealthCheck, event, given, seed, settings
 from hypothesis import strategies as st
 
-from cranefmu.config import tomllib
+from cranefmu.cosim.config import tomllib
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIGS = sorted((REPO / "sim_configs").glob("*.toml"))

@@ -17,9 +17,9 @@ import math
 
 import pytest
 
-from cranefmu.control.controller import CONTROLLER_INPUTS
-from cranefmu.drive import DRIVE_INPUTS
-from cranefmu.plant import PLANT_INPUTS
+from cranefmu.runtime.control.controller import CONTROLLER_INPUTS
+from cranefmu.runtime.drive import DRIVE_INPUTS
+from cranefmu.runtime.plant import PLANT_INPUTS
 from robust_script import run_script
 
 H = 0.01

@@ -24,9 +24,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cranefmu.config import load_config
-from cranefmu.master import simulate_system
-from cranefmu.results import Results
+from cranefmu.cosim.config import load_config
+from cranefmu.cosim.master import simulate_system
+from cranefmu.cosim.results import Results
 from fmus_for_tests import build_test_fmu
 
 REPO = Path(__file__).resolve().parents[1]
@@ -172,7 +172,7 @@ def test_two_runs_of_the_same_config_are_bit_identical(fmu_dir) -> None:
 
 
 def _child() -> None:
-    from cranefmu.master import CoSimulationError, FmuSpec, System
+    from cranefmu.cosim.master import CoSimulationError, FmuSpec, System
 
     req = json.loads(sys.stdin.read())
     system = System(fmus=[FmuSpec(n, Path(p), params) for n, p, params in req["fmus"]],

@@ -16,7 +16,7 @@ import math
 import pytest
 
 from cranefmu.build import fmu_class
-from cranefmu.params import ParamSpec
+from cranefmu.runtime.params import ParamSpec
 from robust_script import run_script
 
 MODELS = ("CranePlant", "CraneController", "CraneTrajectory", "Drive")

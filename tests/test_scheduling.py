@@ -14,7 +14,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-from cranefmu.control.pbc import (
+from cranefmu.runtime.control.pbc import (
     AxisModel,
     PbcGains,
     check_design_conditions,
@@ -22,7 +22,7 @@ from cranefmu.control.pbc import (
     linearised_axis_closed_loop,
     u_pbc,
 )
-from cranefmu.control.scheduling import (
+from cranefmu.runtime.control.scheduling import (
     CONTROL_DESIGN_PARAMS,
     REAL_PART_MAX,
     ZETA_MIN,
@@ -31,7 +31,7 @@ from cranefmu.control.scheduling import (
     paper_fixed_gains,
     worst_pole,
 )
-from cranefmu.errors import DesignConditionError, InputError, ParameterError
+from cranefmu.runtime.errors import DesignConditionError, InputError, ParameterError
 
 AXES = {"y": 1200.0, "x": 5000.0 + 1200.0}
 M_RANGE = (100.0, 5100.0)

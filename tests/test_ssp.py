@@ -1,4 +1,4 @@
-"""SSP export/import (cranefmu.ssp) against the SSP 1.0 schema, the master and fmpy's SSP runner.
+"""SSP export/import (cranefmu.cosim.ssp) against the SSP 1.0 schema, the master, fmpy's runner.
 
 The independent expectation is a chain of three Drive FMUs, whose response is the exact
 discretisation of first-order lags (drive.py's model, without the rate limit and the
@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cranefmu.master import FmuSpec, System, check_system, simulate_system
-from cranefmu.ssp import (
+from cranefmu.cosim.master import FmuSpec, System, check_system, simulate_system
+from cranefmu.cosim.ssp import (
     NS,
     SspError,
     export_ssp,
@@ -282,8 +282,8 @@ def test_fmpy_wires_an_unconnected_input_connector_to_the_previous_source(
 def test_cli_export_then_run_the_archive(fmu_dir: Path, fmu_paths: dict[str, Path],
                                          tmp_path: Path) -> None:
     from cranefmu.cli import main
-    from cranefmu.config import load_config
-    from cranefmu.results import Results
+    from cranefmu.cosim.config import load_config
+    from cranefmu.cosim.results import Results
 
     config = Path(__file__).resolve().parents[1] / "sim_configs" / "reference_xyz.toml"
     ssp = tmp_path / "ref.ssp"

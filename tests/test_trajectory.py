@@ -1,4 +1,4 @@
-"""The trajectory planner: C4 continuity, limits, given times, refusals (cranefmu.trajectory)."""
+"""The trajectory planner: C4 continuity, limits, given times, refusals (runtime.trajectory)."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cranefmu.errors import ParameterError, TrajectoryError
-from cranefmu.trajectory import (
+from cranefmu.runtime.errors import ParameterError, TrajectoryError
+from cranefmu.runtime.trajectory import (
     AXES,
     OUTPUT_NAMES,
     REFERENCE_PATH,

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cranefmu.trajectory import OUTPUT_NAMES, REFERENCE_PATH, Trajectory
+from cranefmu.runtime.trajectory import OUTPUT_NAMES, REFERENCE_PATH, Trajectory
 
 _RUNNER = textwrap.dedent(
     """

@@ -25,7 +25,7 @@ def _cmd_build(args: argparse.Namespace) -> int:
 
 def _parse_sets(items: list[str] | None) -> dict[str, Any]:
     """``--set key=value`` entries; values are read as TOML values, else as strings."""
-    from .config import tomllib
+    from .cosim.config import tomllib
 
     out: dict[str, Any] = {}
     for item in items or []:
@@ -41,7 +41,7 @@ def _parse_sets(items: list[str] | None) -> dict[str, Any]:
 
 
 def _load(args: argparse.Namespace) -> Any:
-    from .config import ConfigError, load_scenario
+    from .cosim.config import ConfigError, load_scenario
 
     try:
         overrides = _parse_sets(getattr(args, "set", None))
@@ -69,7 +69,7 @@ _SUMMARY = (("max_error_3d", "max 3-D load error", 1e3, "mm"),
 
 def summary_table(metrics: dict[str, Any], limits: dict[str, float] | None = None) -> str:
     """A short human-readable table of the main metrics (and limits when given)."""
-    from .metrics import check_limits
+    from .analysis.metrics import check_limits
 
     checks = {n: (lim, ok) for n, _v, lim, ok in check_limits(metrics, limits or {})}
     rows: list[tuple[str, float, str, str]] = []
@@ -98,9 +98,9 @@ def _write_metrics(path: Path, metrics: dict[str, Any]) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .master import CoSimulationError, simulate_system
-    from .metrics import check_limits, compute_metrics
-    from .plots import make_plots
+    from .analysis.metrics import check_limits, compute_metrics
+    from .analysis.plots import make_plots
+    from .cosim.master import CoSimulationError, simulate_system
 
     scenario = _load(args)
     out = Path(args.out) if args.out else Path("results") / Path(args.config).stem
@@ -136,7 +136,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    from .master import check_system
+    from .cosim.master import check_system
 
     scenario = _load(args)
     info = check_system(scenario.system)
@@ -155,8 +155,8 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from .plots import make_plots
-    from .results import Results
+    from .analysis.plots import make_plots
+    from .cosim.results import Results
 
     d = Path(args.dir)
     npz = d / "results.npz"
@@ -205,13 +205,13 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("dir", help="folder written by `cranefmu run`")
     p.set_defaults(func=_cmd_plot)
     try:  # SSP export lives in its own module (optional)
-        from .ssp import add_ssp_commands
+        from .cosim.ssp import add_ssp_commands
     except ImportError:
         pass
     else:
         add_ssp_commands(sub)
-    from .bench import add_bench_commands
     from .sweep import add_sweep_commands
+    from .tools.bench import add_bench_commands
 
     add_sweep_commands(sub)  # cranefmu sweep SWEEP.toml ...
     add_bench_commands(sub)  # cranefmu bench ...
@@ -220,8 +220,8 @@ def make_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``cranefmu`` console script; returns the exit code."""
-    from .config import ConfigError
-    from .master import SystemDefinitionError
+    from .cosim.config import ConfigError
+    from .cosim.master import SystemDefinitionError
 
     args = make_parser().parse_args(argv)
     try:

@@ -86,7 +86,7 @@ except ModuleNotFoundError:  # Python 3.10
 
 import numpy as np
 
-from .errors import CraneError
+from .runtime.errors import CraneError
 
 DERIVED_VARIABLES: dict[str, str] = {
     "rope_length": "m",
@@ -196,7 +196,7 @@ def _check_keys(table: Mapping[str, Any], prefix: str, allowed: Iterable[str]) -
 def _is_config_key(key: str) -> bool:
     """A [set] key that :func:`cranefmu.config.load_config` takes as it is (not a parameter):
     a simulation key, ``fmu_dir`` or a dotted path into a config section."""
-    from .config import SIMULATION_KEYS
+    from .cosim.config import SIMULATION_KEYS
 
     return key in SIMULATION_KEYS or key.split(".")[0] in _CONFIG_SECTIONS
 
@@ -420,8 +420,8 @@ def inspect_base(spec: SweepSpec) -> BaseInfo:
         SweepFileError: A variable names an unknown instance or parameter, or a derived
             variable has no FMU to act on.
     """
-    from .config import load_config
-    from .master import read_model_description
+    from .cosim.config import load_config
+    from .cosim.master import read_model_description
 
     scenario = load_config(spec.base, _config_overrides(spec.fixed) or None)
     models: dict[str, str] = {}
@@ -537,9 +537,9 @@ def _config_overrides(params: Mapping[str, Any]) -> dict[str, Any]:
 
 def _run_scenario(base: str, overrides: Mapping[str, Any]) -> dict[str, float]:
     """Load, simulate and evaluate one scenario; return its metrics."""
-    from .config import load_config
-    from .master import simulate_system
-    from .metrics import compute_metrics
+    from .analysis.metrics import compute_metrics
+    from .cosim.config import load_config
+    from .cosim.master import simulate_system
 
     scenario = load_config(Path(base), _config_overrides(overrides) or None)
     results = simulate_system(scenario.system)

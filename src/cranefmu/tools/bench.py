@@ -36,7 +36,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from .errors import CraneError
+from ..runtime.errors import CraneError
 
 DEFAULT_CONFIG = Path("sim_configs/reference_xyz.toml")
 
@@ -111,7 +111,7 @@ def timed_master(times: CallTimes) -> Iterator[None]:
     The master's ``_Slave`` class is replaced by a subclass whose ctypes entry points are
     wrapped; nothing in the master changes otherwise.
     """
-    from . import master
+    from ..cosim import master
 
     base = master._Slave
 
@@ -166,8 +166,8 @@ def load_system(config: Path, step: float | None = None, stop: float | None = No
     """The master :class:`~cranefmu.master.System` of a scenario config, with optional step
     (s), stop time (s) and FMU folder (``fmu_dir`` of :func:`cranefmu.config.load_config`),
     recording only :data:`BENCH_RECORD` (where present)."""
-    from .config import load_config
-    from .master import read_model_description
+    from ..cosim.config import load_config
+    from ..cosim.master import read_model_description
 
     system = load_config(config, fmu_dir=fmu_dir).system
     changes: dict[str, Any] = {}
@@ -277,7 +277,7 @@ def run_plain(system: Any) -> tuple[float, float]:
     The CPU time (this process, all threads) is what the run costs on an idle core; the
     machine's other load only inflates the wall time.
     """
-    from .master import simulate_system
+    from ..cosim.master import simulate_system
 
     c0, t0 = time.process_time(), time.perf_counter()
     simulate_system(system)
@@ -292,7 +292,7 @@ def run_timed(system: Any) -> dict[str, Any]:
         ``wall`` (the run's CPU time) and ``fmu`` are corrected for the timing wrappers' own
         cost.
     """
-    from .master import simulate_system
+    from ..cosim.master import simulate_system
 
     times = CallTimes()
     cost, bias = wrapper_cost()
@@ -316,8 +316,8 @@ def run_libcosim(system: Any) -> tuple[float, float]:
     """Wall and CPU time (s) of the same system exported as SSP
     (:func:`cranefmu.ssp.export_ssp`) and run by libcosim
     (:func:`cranefmu.osp.simulate_ssp_libcosim`, Jacobi), loading included."""
-    from .osp import simulate_ssp_libcosim
-    from .ssp import export_ssp
+    from ..cosim.osp import simulate_ssp_libcosim
+    from ..cosim.ssp import export_ssp
 
     with tempfile.TemporaryDirectory(prefix="cranefmu_bench_ssp_") as tmp:
         ssp = export_ssp(system, Path(tmp) / "bench.ssp")
@@ -334,7 +334,7 @@ def sweep_throughput(config: Path, stop: float, n_variants: int = 6,
         workers -> ``{"rate"``: variants per second of wall time, ``"cpu_share"``: CPU time
         of the variants / their wall time (1 = never waited for a CPU)``}``.
     """
-    from .sweep import load_sweep, run_sweep
+    from ..sweep import load_sweep, run_sweep
 
     out: dict[int, dict[str, float]] = {}
     with tempfile.TemporaryDirectory(prefix="cranefmu_bench_sweep_") as tmp:
@@ -366,7 +366,7 @@ def profile_run(system: Any, top: int = 20) -> str:
     import io
     import pstats
 
-    from .master import simulate_system
+    from ..cosim.master import simulate_system
 
     prof = cProfile.Profile()
     prof.enable()

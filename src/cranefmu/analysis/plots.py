@@ -15,8 +15,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from ..cosim.results import Results
 from .metrics import bridge_skew, motion_end_time
-from .results import Results
 
 _PARTS = (("u_pbc", "feedback (PBC)"), ("u_id", "inverse dynamics"),
           ("u_ffc", "friction feedforward"), ("u_ff", "PBC feedforward"),

@@ -47,7 +47,6 @@ named ``fmus`` (``../fmus/CranePlant.fmu`` -> ``<fmu_dir>/CranePlant.fmu``).
 from __future__ import annotations
 
 import copy
-import importlib
 import math
 import re
 import sys
@@ -56,7 +55,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .errors import CraneError, ParameterError
+from ..runtime.errors import CraneError, ParameterError
+from ..runtime.fmus import FMU_MODULES, fmu_class
 from .master import FmuSpec, System, SystemDefinitionError, check_system, read_model_description
 
 if sys.version_info >= (3, 11):
@@ -227,15 +227,9 @@ def apply_overrides(tree: dict[str, Any], overrides: Mapping[str, Any]) -> dict[
 
 def _own_fmu_class(md: Any) -> Any | None:
     """The FMU class of this checkout for a cranefmu-built FMU, else None."""
-    from .build import FMU_MODULES
-
     if getattr(md, "author", None) != "cranefmu" or md.modelName not in FMU_MODULES:
         return None
-    try:
-        mod = importlib.import_module(f".fmus.{FMU_MODULES[md.modelName]}", __package__)
-    except ImportError:
-        return None
-    return getattr(mod, md.modelName, None)
+    return fmu_class(md.modelName)
 
 
 def _check_own_parameters(chk: _Checker, inst: str, md: Any,
@@ -412,7 +406,7 @@ def parse_config(tree: Mapping[str, Any], file: Path | str, *,
     chk.keys("metrics", met, ("settle_time", "limits"))
     settle = chk.number("metrics.settle_time", met.get("settle_time", 3.0), 0.0, 1e6, unit="s")
     limits_tbl = chk.table("metrics.limits", met.get("limits", {}))
-    from .metrics import METRIC_NAMES
+    from ..analysis.metrics import METRIC_NAMES
 
     limits: dict[str, float] = {}
     for name, value in limits_tbl.items():

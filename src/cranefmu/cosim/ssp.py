@@ -43,8 +43,8 @@ from pathlib import Path
 from typing import Any
 from xml.etree import ElementTree as ET
 
-from . import __version__
-from .errors import CraneError
+from .. import __version__
+from ..runtime.errors import CraneError
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -616,7 +616,7 @@ def load_ssp_scenario(path: Path | str, *, extract_to: Path | str | None = None)
 def _cmd_export_ssp(args: argparse.Namespace) -> int:
     import sys
 
-    from .cli import EXIT_CONFIG, EXIT_OK, _load
+    from ..cli import EXIT_CONFIG, EXIT_OK, _load
 
     scenario = _load(args)  # the same config, --set, --stop and --fmu-dir as `cranefmu run`
     try:

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from .results import Results
+from ..cosim.results import Results
 
 #: Scalar metrics that may carry acceptance limits (``[metrics.limits]``).
 METRIC_NAMES: tuple[str, ...] = (

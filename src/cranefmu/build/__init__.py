@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import importlib
 import math
 import os
 import re
@@ -52,37 +51,23 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from . import __version__
+from .. import __version__
+from ..runtime.fmus import FMU_MODULES, fmu_class
 
-PACKAGE_DIR = Path(__file__).resolve().parent
-NATIVE_SOURCE = PACKAGE_DIR / "native" / "fmi2_wrapper.c"
+BUILD_DIR = Path(__file__).resolve().parent
+#: The FMU runtime: bundled whole into every FMU (and nothing else is).
+RUNTIME_DIR = BUILD_DIR.parent / "runtime"
+NATIVE_SOURCE = BUILD_DIR / "native" / "fmi2_wrapper.c"
 #: The pythonfmu release whose C binary and Python package the FMUs are built with.
 PYTHONFMU_VERSION = "0.7.0"
-#: model name -> module in cranefmu.fmus holding the FMU class of that name.
-FMU_MODULES: dict[str, str] = {
-    "CranePlant": "plant_fmu",
-    "CraneController": "controller_fmu",
-    "CraneTrajectory": "trajectory_fmu",
-    "Drive": "drive_fmu",
-}
-#: Top-level modules that run only in the master process and are not bundled into FMUs.
-NOT_BUNDLED = frozenset({
-    "build.py", "cli.py", "master.py", "config.py", "plots.py", "ssp.py", "sweep.py",
-    "bench.py", "__main__.py", "docs.py", "osp.py", "results.py", "metrics.py",
-})
 
 
 # -- bundled package ----------------------------------------------------------------------
 
 def bundled_files() -> list[Path]:
-    """Source files copied into every FMU (paths inside :data:`PACKAGE_DIR`)."""
-    out = []
-    for p in sorted(PACKAGE_DIR.rglob("*.py")):
-        rel = p.relative_to(PACKAGE_DIR)
-        if "__pycache__" in rel.parts or (len(rel.parts) == 1 and rel.name in NOT_BUNDLED):
-            continue
-        out.append(p)
-    return out
+    """Source files copied into every FMU: every module of :data:`RUNTIME_DIR`."""
+    return [p for p in sorted(RUNTIME_DIR.rglob("*.py"))
+            if "__pycache__" not in p.relative_to(RUNTIME_DIR).parts]
 
 
 def package_tag() -> str:
@@ -93,20 +78,14 @@ def package_tag() -> str:
     """
     h = hashlib.sha256(f"pythonfmu {PYTHONFMU_VERSION}\n".encode())
     for p in bundled_files():
-        h.update(p.relative_to(PACKAGE_DIR).as_posix().encode() + b"\0")
+        h.update(p.relative_to(RUNTIME_DIR).as_posix().encode() + b"\0")
         h.update(p.read_bytes() + b"\0")
     return f"cranefmu_{__version__.replace('.', '_')}_{h.hexdigest()[:8]}"
 
 
 def available_fmus() -> list[str]:
     """Model names whose FMU class module exists in this checkout."""
-    return [n for n, m in FMU_MODULES.items() if (PACKAGE_DIR / "fmus" / f"{m}.py").exists()]
-
-
-def fmu_class(name: str) -> Any:
-    """The FMU class of model ``name`` from this (unbundled) package."""
-    module = importlib.import_module(f".fmus.{FMU_MODULES[name]}", __package__)
-    return getattr(module, name)
+    return [n for n, m in FMU_MODULES.items() if (RUNTIME_DIR / "fmus" / f"{m}.py").exists()]
 
 
 # -- units --------------------------------------------------------------------------------
@@ -554,7 +533,7 @@ def build_fmu(name: str, out_dir: Path | str, native: bool | None = None) -> Pat
         tmpd = Path(tmp)
         pkg = tmpd / tag
         for src in bundled_files():
-            dst = pkg / src.relative_to(PACKAGE_DIR)
+            dst = pkg / src.relative_to(RUNTIME_DIR)
             dst.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, dst)
         script = tmpd / f"{name}_{tag.split('_')[-1]}.py"

@@ -59,7 +59,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import CraneError
+from ..runtime.errors import CraneError
 from .results import Results
 
 FMI_STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")

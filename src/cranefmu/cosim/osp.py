@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import CraneError
+from ..runtime.errors import CraneError
 from .results import Results
 from .ssp import read_ssp
 

@@ -1,0 +1,1 @@
+"""Evaluation of finished runs: metrics and plots (master side, never bundled)."""

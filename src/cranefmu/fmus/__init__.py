@@ -1,1 +1,0 @@
-"""FMI 2.0 co-simulation bindings: thin wrappers mapping FMU variables onto the models."""

@@ -1,0 +1,1 @@
+"""Developer-facing tools behind subcommands: benchmark, interface-doc generation."""
