@@ -17,10 +17,13 @@ from cranefmu.build import available_fmus
 
 #: Amplitude of the test signal added to an input's start value, by unit.
 AMPLITUDE = {"N": 300.0, "m": 0.02, "m/s": 0.02, "rad": 0.005, "rad/s": 0.005}
-#: Parameters that switch on hidden state that must be saved too (plant sensor noise RNG).
+#: Parameters that switch on hidden state that must be saved too (plant sensor noise RNG,
+#: sensor lag and delay buffer, elastic rope states, gust generator).
 PARAMS = {
     "CranePlant": {"noise_std_position": 1e-4, "noise_std_angle": 1e-4,
-                   "noise_std_force": 5.0, "noise_seed": 7.0},
+                   "noise_std_force": 5.0, "noise_seed": 7.0, "sensor_delay": 0.0075,
+                   "angle_sensor_lag": 0.005, "rope_elastic": 1.0, "gust_std": 30.0,
+                   "gust_tau": 0.2, "gust_seed": 2.0, "load_force_y": 20.0},
 }
 #: Communication step (default: the DefaultExperiment's); the reference starts at rest.
 STEP = {"CraneTrajectory": 0.1}

@@ -25,8 +25,8 @@ START = {"phi_x0": 0.05, "phi_y0": -0.08, "y_trolley0": -1.0, "x_bridge0": 6.0,
 def ramp_inputs(T: float) -> np.ndarray:
     """Linear ramps (fmpy interpolates linearly between rows)."""
     dtype = [("time", float)] + [(n, float) for n in INPUT_NAMES]
-    return np.array([(0.0, 500.0, 1000.0, 1000.0, 0.0),
-                     (T, 4000.0, 3500.0, 3500.0, -0.3)], dtype=dtype)
+    return np.array([(0.0, 500.0, 1000.0, 1000.0, 0.0, 30.0, -20.0),
+                     (T, 4000.0, 3500.0, 3500.0, -0.3, 80.0, 40.0)], dtype=dtype)
 
 
 def inputs_at(table: np.ndarray, t: float) -> dict[str, float]:
@@ -48,8 +48,7 @@ def test_simulate_fmu_matches_inprocess_model(plant_fmu: str) -> None:
     expect = [model.outputs()]
     for _ in range(round(T / h)):
         u = inputs_at(table, t)
-        model.step(t, h, u["F_trolley"], u["F_bridge_right"], u["F_bridge_left"],
-                   u["v_hoist_ref"])
+        model.step(t, h, *(u[n] for n in INPUT_NAMES))
         t += h
         expect.append(model.outputs())
     assert len(res) == len(expect)
@@ -109,7 +108,7 @@ def test_end_stop_fails_step_with_time_in_log(plant_fmu: str) -> None:
     def logger(env, instance, status, category, message) -> None:
         log.append(message.decode())
 
-    table = np.array([(0.0, 20000.0, 0.0, 0.0, 0.0)],
+    table = np.array([(0.0, 20000.0, 0.0, 0.0, 0.0, 0.0, 0.0)],
                      dtype=[("time", float)] + [(n, float) for n in INPUT_NAMES])
     with pytest.raises(FMICallException, match="fmi2DoStep"):
         fmpy.simulate_fmu(plant_fmu, stop_time=5.0, step_size=1e-3, input=table,

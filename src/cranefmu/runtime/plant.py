@@ -47,6 +47,20 @@ limit of the smoothed friction (``2/λ_max`` with ``λ_max`` the largest eigenva
 ``load_change_time`` the load mass jumps to ``m_load_after``; the generalised velocities
 (hence the hook's velocity) stay continuous, as if the mass that joins or leaves moved
 with the hook at that instant.
+
+Real-crane effects (each off by default)
+----------------------------------------
+* Sensors (:mod:`.sensors`): rope-angle sensor lag, noise, quantisation and an exact
+  transport delay ``sensor_delay`` of every measured output.
+* Elastic rope (``rope_elastic = 1``): the load hangs at the distance ``ρ`` from the
+  suspension point, a sixth generalised coordinate; the hoist still pays out the
+  unstretched length ``l``. The rope force is ``T = max(0, k (ρ − l) + c (ρ̇ − l̇))`` with
+  ``k = EA/l`` (``rope_EA`` is the stiffness of the whole reeving, so ``k`` grows as the
+  rope shortens) and ``c = 2 ζ √(k m_l)``; the load gets its vertical bounce mode
+  ``ω = √(k/m_l)``. It starts at the static stretch. ``F_rope`` is this ``T``; ``l_rope``
+  stays the hoist's (encoder) length.
+* Force on the load (:mod:`.load_forces` plus the inputs ``F_wind_x``, ``F_wind_y``):
+  ``m_l a_l = m_l g⃗ − T e + F``, held over each communication step.
 """
 
 from __future__ import annotations
@@ -57,108 +71,13 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError, ParameterError, WorkspaceLimitError
-from .friction import FRICTION_DRIVES, friction_force, friction_param_specs, friction_slope_max
-from .params import ParamSpec, VarSpec, validate
+from .friction import FRICTION_DRIVES, friction_force, friction_slope_max
+from .load_forces import LoadForce
+from .params import validate
+from .plant_params import PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMS
+from .sensors import MEASURED_NAMES, Sensors
 
-_FRICTION_DEFAULTS: dict[str, tuple[float, float, float, float]] = {
-    # drive: (Coulomb N, viscous N/(m/s), Stribeck extra N, Stribeck velocity m/s)
-    "trolley": (400.0, 300.0, 150.0, 0.02),
-    "bridge_right": (600.0, 500.0, 200.0, 0.02),
-    "bridge_left": (600.0, 500.0, 200.0, 0.02),
-}
-
-PLANT_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec("m_trolley", 1200.0, "kg", "trolley mass including the hoist", 10.0, 1e5),
-    ParamSpec("m_bridge", 5000.0, "kg", "bridge mass including the end carriages", 10.0, 1e6),
-    ParamSpec("m_load", 2100.0, "kg", "load mass: hook block plus payload", 100.0, 5100.0),
-    ParamSpec("l_bridge", 8.7, "m", "bridge span between the two drives", 1.0, 100.0),
-    ParamSpec("l_rope0", 2.0, "m", "initial rope length", 0.5, 5.0),
-    ParamSpec("y_trolley0", 0.0, "m", "initial trolley position on the bridge (0 = mid-span)",
-              -50.0, 50.0),
-    ParamSpec("x_bridge0", 4.0, "m", "initial bridge position along the runway (both drives)",
-              -1e4, 1e4),
-    ParamSpec("phi_x0", 0.0, "rad", "initial rope angle phi_x", -1.0, 1.0),
-    ParamSpec("phi_y0", 0.0, "rad", "initial rope angle phi_y", -1.0, 1.0),
-    ParamSpec("g", 9.81, "m/s^2", "gravitational acceleration", 1.0, 30.0),
-    ParamSpec("T_hoist", 0.05, "s", "time constant of the hoist's speed loop", 1e-3, 10.0),
-    ParamSpec("v_hoist_max", 0.5, "m/s", "hoist rope-speed limit (command saturation)",
-              0.0, 5.0, min_open=True),
-    *(s for drive in FRICTION_DRIVES
-      for s in friction_param_specs(drive, *_FRICTION_DEFAULTS[drive])),
-    ParamSpec("friction_hoist_coulomb", 300.0, "N",
-              "Coulomb friction of the hoist, acting against its speed loop", 0.0, 1e5),
-    ParamSpec("friction_hoist_viscous", 1000.0, "N/(m/s)",
-              "viscous friction of the hoist, acting against its speed loop", 0.0, 1e6),
-    ParamSpec("hoist_speed_stiffness", 2.0e5, "N/(m/s)",
-              "hoist speed-loop stiffness: drive force per unit rope-speed error "
-              "(friction / stiffness = speed droop)", 1e2, 1e9),
-    ParamSpec("friction_v_smooth", 1e-3, "m/s",
-              "smoothing velocity of the friction sign function (tanh(v/v_smooth))",
-              1e-5, 1.0),
-    ParamSpec("friction_scale", 1.0, "1", "factor on every friction force (Monte-Carlo sweeps)",
-              0.0, 10.0),
-    ParamSpec("noise_seed", 0.0, "1", "seed of the sensor-noise generator (integer)",
-              0.0, 4294967295.0),
-    ParamSpec("noise_std_position", 0.0, "m", "std of the noise on measured positions "
-              "(y_trolley, x_bridge_right/left, l_rope)", 0.0, 0.1),
-    ParamSpec("noise_std_velocity", 0.0, "m/s", "std of the noise on measured velocities "
-              "(v_trolley, v_bridge_right/left, v_rope)", 0.0, 1.0),
-    ParamSpec("noise_std_angle", 0.0, "rad", "std of the noise on measured rope angles",
-              0.0, 0.1),
-    ParamSpec("noise_std_rate", 0.0, "rad/s", "std of the noise on measured rope-angle rates",
-              0.0, 1.0),
-    ParamSpec("noise_std_force", 0.0, "N", "std of the noise on the measured rope force",
-              0.0, 1e4),
-    ParamSpec("quantisation_position", 0.0, "m",
-              "quantisation step of measured positions (0 = none)", 0.0, 0.1),
-    ParamSpec("quantisation_angle", 0.0, "rad",
-              "quantisation step of measured rope angles (0 = none)", 0.0, 0.1),
-    ParamSpec("load_change_time", 1e9, "s",
-              "time at which the load mass jumps to m_load_after (default: never)", 0.0, 1e12),
-    ParamSpec("m_load_after", 2100.0, "kg", "load mass after load_change_time", 100.0, 5100.0),
-    ParamSpec("y_stop_margin", 0.05, "m", "end stops of the trolley at ±(l_bridge/2 − margin)",
-              0.0, 10.0),
-    ParamSpec("l_rope_min", 0.3, "m", "shortest rope length (hook at the upper limit)",
-              0.05, 100.0),
-    ParamSpec("l_rope_max", 5.5, "m", "longest rope length (hook at the lower limit)",
-              0.05, 100.0),
-    ParamSpec("skew_max", 0.05, "m", "largest allowed bridge skew |x_bridge_left − "
-              "x_bridge_right|", 0.0, 10.0, min_open=True),
-    ParamSpec("x_min", 0.0, "m", "runway start (end buffer) for both bridge drives",
-              -1e4, 1e4),
-    ParamSpec("x_max", 30.0, "m", "runway end (end buffer) for both bridge drives",
-              -1e4, 1e4),
-    ParamSpec("max_substep", 1e-3, "s", "largest internal RK4 step", 0.0, 0.1, min_open=True),
-)
-
-PLANT_INPUTS: tuple[VarSpec, ...] = (
-    VarSpec("F_trolley", "N", "trolley drive force"),
-    VarSpec("F_bridge_right", "N", "bridge drive force at the right drive (y = -l_bridge/2)"),
-    VarSpec("F_bridge_left", "N", "bridge drive force at the left drive (y = +l_bridge/2)"),
-    VarSpec("v_hoist_ref", "m/s", "hoist rope-speed command (positive pays rope out)"),
-)
-
-PLANT_OUTPUTS: tuple[VarSpec, ...] = (
-    VarSpec("y_trolley", "m", "trolley position on the bridge (measured)"),
-    VarSpec("v_trolley", "m/s", "trolley velocity (measured)"),
-    VarSpec("x_bridge_right", "m", "bridge position at the right drive (measured)"),
-    VarSpec("x_bridge_left", "m", "bridge position at the left drive (measured)"),
-    VarSpec("v_bridge_right", "m/s", "bridge velocity at the right drive (measured)"),
-    VarSpec("v_bridge_left", "m/s", "bridge velocity at the left drive (measured)"),
-    VarSpec("l_rope", "m", "rope length (measured)"),
-    VarSpec("v_rope", "m/s", "rope length rate (measured)"),
-    VarSpec("phi_x", "rad", "rope angle phi_x (measured)"),
-    VarSpec("phi_y", "rad", "rope angle phi_y (measured)"),
-    VarSpec("omega_x", "rad/s", "rate of phi_x (measured)"),
-    VarSpec("omega_y", "rad/s", "rate of phi_y (measured)"),
-    VarSpec("F_rope", "N", "rope force at the load cell (measured)"),
-    VarSpec("x_trolley", "m", "trolley x position, eq. (26) of the measured positions"),
-    VarSpec("x_load", "m", "true load position x (for evaluation, not for feedback)"),
-    VarSpec("y_load", "m", "true load position y (for evaluation, not for feedback)"),
-    VarSpec("z_load", "m", "true load position z (for evaluation, not for feedback)"),
-    VarSpec("skew_true", "m",
-            "true bridge skew x_bridge_left - x_bridge_right (for evaluation, not for feedback)"),
-)
+__all__ = ["PLANT_INPUTS", "PLANT_OUTPUTS", "PLANT_PARAMS", "CranePlantModel"]
 
 #: A drive force beyond this is a broken signal, not a command [N].
 F_ABS_LIMIT = 1e7
@@ -169,23 +88,10 @@ ANGLE_LIMIT = 1.3
 
 # Index of each state in the integrator's state list.
 _XR, _XL, _Y, _PX, _PY, _VR, _VL, _VY, _WX, _WY, _L, _LD = range(12)
-#: Measured outputs that get noise: (name, noise std parameter, quantisation parameter).
-_MEASURED: tuple[tuple[str, str, str | None], ...] = (
-    ("y_trolley", "noise_std_position", "quantisation_position"),
-    ("v_trolley", "noise_std_velocity", None),
-    ("x_bridge_right", "noise_std_position", "quantisation_position"),
-    ("x_bridge_left", "noise_std_position", "quantisation_position"),
-    ("v_bridge_right", "noise_std_velocity", None),
-    ("v_bridge_left", "noise_std_velocity", None),
-    ("l_rope", "noise_std_position", "quantisation_position"),
-    ("v_rope", "noise_std_velocity", None),
-    ("phi_x", "noise_std_angle", "quantisation_angle"),
-    ("phi_y", "noise_std_angle", "quantisation_angle"),
-    ("omega_x", "noise_std_rate", None),
-    ("omega_y", "noise_std_rate", None),
-    ("F_rope", "noise_std_force", None),
-)
-_MEASURED_NAMES = tuple(name for name, _, _ in _MEASURED)
+#: Elastic rope: load distance from the suspension point and its rate (after the hoist's).
+_RHO, _RHOD = 12, 13
+#: Largest ω_bounce·h of an RK4 substep with an elastic rope (energy error ~(ωh)⁶/144 per step).
+_BOUNCE_OMEGA_H = 0.1
 
 
 def _ldl_solve5(m11: float, m12: float, m13: float, m14: float, m15: float,
@@ -274,23 +180,28 @@ class CranePlantModel:
         self.t_change = p["load_change_time"]
         self.m_load_after = p["m_load_after"]
         self.load_changed = False
-        #: Internal RK4 step bound [s]: max_substep, tightened by the friction's stiffness.
+        self.elastic = p["rope_elastic"] != 0.0
+        self.EA = p["rope_EA"]
+        self.zeta_rope = p["rope_damping_ratio"]
+        #: Internal RK4 step bound [s]: max_substep, tightened by the friction's stiffness
+        #: and the rope's bounce mode.
         self.h_stable = self._stable_step()
         self.max_substep = min(p["max_substep"], self.h_stable)
-
-        self._noise_std = [p[std] for _, std, _ in _MEASURED]
-        self._quant = [p[q] if q else 0.0 for _, _, q in _MEASURED]
-        self._noisy = any(v > 0.0 for v in self._noise_std)
-        self._quantised = any(v > 0.0 for v in self._quant)
-        self.rng = np.random.default_rng(int(p["noise_seed"]))
 
         x0 = p["x_bridge0"]
         self.x = [x0, x0, p["y_trolley0"], p["phi_x0"], p["phi_y0"],
                   0.0, 0.0, 0.0, 0.0, 0.0, p["l_rope0"], 0.0]
+        if self.elastic:
+            # Start at the static stretch of the hanging load (no bounce at t = 0).
+            k = self.EA / p["l_rope0"]
+            s0 = self.m_l * self.g * math.cos(p["phi_x0"]) * math.cos(p["phi_y0"]) / k
+            self.x += [p["l_rope0"] + s0, 0.0]
+        self.load_force = LoadForce(p)
         self.t = 0.0
-        self._inputs = (0.0, 0.0, 0.0, 0.0)
+        self._inputs = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         self._out: dict[str, float] = {}
-        self._update_outputs()
+        self.sensors = Sensors(p, self.t, self._true_measured())
+        self._update_outputs(0.0)
 
     # -- construction helpers -----------------------------------------------------------
 
@@ -351,7 +262,12 @@ class CranePlantModel:
                             np.linalg.solve(M, C)).real)))
         c, v, st, _, ve, s = self._fh
         lam = max(lam, (1.0 + friction_slope_max(c, v, st, ve, s) / self.k_h) / self.T_h)
-        return 2.0 / lam
+        h = 2.0 / lam
+        if self.elastic:
+            m_min = min(self.m_l, self.params["m_load_after"])
+            omega = math.sqrt(self.EA / (self.l_min * m_min))
+            h = min(h, _BOUNCE_OMEGA_H / omega)
+        return h
 
     def _mass_matrix(self, y: float, d: float, px: float, py: float, ln: float,
                      m_l: float) -> np.ndarray:
@@ -382,9 +298,20 @@ class CranePlantModel:
     # -- dynamics -----------------------------------------------------------------------
 
     def _deriv(self, x: list[float], Fr: float, Fl: float, Ft: float, v_cmd: float,
-               want_tension: bool = False) -> list[float]:
-        """State derivative; with ``want_tension`` also the rope force [N] (appended)."""
-        xr, xl, y, px, py, vr, vl, vy, wx, wy, ln, ld = x
+               fex: float = 0.0, fey: float = 0.0, want_tension: bool = False) -> list[float]:
+        """State derivative; with ``want_tension`` also the rope force [N] (appended).
+
+        ``fex``, ``fey``: external force on the load [N]; it enters as ``r − F/m_l`` (the
+        load's Newton equation ``m_l a_l = m_l g⃗ − T e + F``). Elastic rope (14 states): the
+        pendulum's radius is the load distance ``ρ`` instead of the hoist's rope length,
+        and ``ρ̈`` follows from the radial equation with ``T = k (ρ − l) + c (ρ̇ − l̇)``,
+        ``k = EA/l`` (Schur complement of the 6x6 mass matrix of q and ρ).
+        """
+        if len(x) == 12:
+            xr, xl, y, px, py, vr, vl, vy, wx, wy, ln, ld = x
+            lh_d = ld
+        else:  # elastic: hoist rope (lh, lh_d), load distance and rate (ln, ld) = (ρ, ρ̇)
+            xr, xl, y, px, py, vr, vl, vy, wx, wy, lh, lh_d, ln, ld = x
         m_t = self.m_t
         m_l = self.m_l
         iL = 1.0 / self.L
@@ -402,7 +329,10 @@ class CranePlantModel:
 
         fr_t, fr_r, fr_l = self._fr
         fh = self._fh
-        ldd = (v_cmd - ld - friction_force(ld, *fh) / self.k_h) / self.T_h
+        ldd = (v_cmd - lh_d - friction_force(lh_d, *fh) / self.k_h) / self.T_h
+        elastic = len(x) != 12
+        if elastic:
+            ldd_h, ldd = ldd, 0.0  # ρ̈ is solved for below
 
         # Acceleration terms that do not multiply q̈ (β), gravity moved into r_z.
         bTx = 2.0 * vy * (vl - vr) * iL
@@ -413,6 +343,8 @@ class CranePlantModel:
         ry = -ln * sy * wy * wy + 2.0 * ld * cy * wy + ldd * sy
         rz = (ln * (cxcy * w2 - sxsy * wxy2) + 2.0 * ld * (sxcy * wx + cxsy * wy)
               - ldd * cxcy + self.g)
+        rx -= fex / m_l
+        ry -= fey / m_l
         hx = m_t * bTx + m_l * rx
         f1 = Fr - friction_force(vr, *fr_r) - a * hx
         f2 = Fl - friction_force(vl, *fr_l) - b * hx
@@ -427,12 +359,28 @@ class CranePlantModel:
         mT_b = mT * b
         mlc = mll * cxcy
         mls = -mll * sxsy
-        q1, q2, q3, q4, q5 = _ldl_solve5(
-            mb3 + mT_a * a, 0.5 * mb3 + mT_a * b, mT_a * dL, a * mlc, a * mls,
-            mb3 + mT_b * b, mT_b * dL, b * mlc, b * mls,
-            mT * (dL * dL + 1.0), dL * mlc, dL * mls + mll * cy,
-            mll * ln * cy * cy, mll * ln,
-            f1, f2, f3, f4, f5)
+        mat = (mb3 + mT_a * a, 0.5 * mb3 + mT_a * b, mT_a * dL, a * mlc, a * mls,
+               mb3 + mT_b * b, mT_b * dL, b * mlc, b * mls,
+               mT * (dL * dL + 1.0), dL * mlc, dL * mls + mll * cy,
+               mll * ln * cy * cy, mll * ln)
+        q1, q2, q3, q4, q5 = _ldl_solve5(*mat, f1, f2, f3, f4, f5)
+        if elastic:
+            # j = J_lᵀ e (the rope direction in the coordinates; its angle entries are 0):
+            # M q̈ = f − m_l ρ̈ j and T = −m_l (j·q̈ + r·e + ρ̈) with r at ρ̈ = 0.
+            jx = a * sxcy
+            z1, z2, z3, z4, z5 = _ldl_solve5(*mat, jx, b * sxcy, dL * sxcy + sy, 0.0, 0.0)
+            k = self.EA / lh
+            T = k * (ln - lh) + 2.0 * self.zeta_rope * math.sqrt(k * m_l) * (ld - lh_d)
+            T = max(T, 0.0)  # a slack rope does not push
+            jq = (a * q1 + b * q2 + dL * q3) * sxcy + q3 * sy
+            jz = (a * z1 + b * z2 + dL * z3) * sxcy + z3 * sy
+            rdd = (-T / m_l - jq - (rx * sxcy + ry * sy - rz * cxcy)) / (1.0 - m_l * jz)
+            c = rdd * m_l
+            dx = [vr, vl, vy, wx, wy, q1 - c * z1, q2 - c * z2, q3 - c * z3, q4 - c * z4,
+                  q5 - c * z5, lh_d, ldd_h, ld, rdd]
+            if want_tension:
+                dx.append(T)
+            return dx
         dx = [vr, vl, vy, wx, wy, q1, q2, q3, q4, q5, ld, ldd]
         if want_tension:
             # T = -m_l (J_l q̈ + r)·e; the angle columns of J_l are orthogonal to e.
@@ -441,13 +389,13 @@ class CranePlantModel:
         return dx
 
     def _rk4(self, x: list[float], h: float, Fr: float, Fl: float, Ft: float,
-             v_cmd: float) -> list[float]:
+             v_cmd: float, fex: float, fey: float) -> list[float]:
         f = self._deriv
-        k1 = f(x, Fr, Fl, Ft, v_cmd)
+        k1 = f(x, Fr, Fl, Ft, v_cmd, fex, fey)
         hh = 0.5 * h
-        k2 = f([xi + hh * ki for xi, ki in zip(x, k1, strict=True)], Fr, Fl, Ft, v_cmd)
-        k3 = f([xi + hh * ki for xi, ki in zip(x, k2, strict=True)], Fr, Fl, Ft, v_cmd)
-        k4 = f([xi + h * ki for xi, ki in zip(x, k3, strict=True)], Fr, Fl, Ft, v_cmd)
+        k2 = f([xi + hh * ki for xi, ki in zip(x, k1, strict=True)], Fr, Fl, Ft, v_cmd, fex, fey)
+        k3 = f([xi + hh * ki for xi, ki in zip(x, k2, strict=True)], Fr, Fl, Ft, v_cmd, fex, fey)
+        k4 = f([xi + h * ki for xi, ki in zip(x, k3, strict=True)], Fr, Fl, Ft, v_cmd, fex, fey)
         h6 = h / 6.0
         return [xi + h6 * (a + 2.0 * (b + c) + d)
                 for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)]
@@ -486,17 +434,18 @@ class CranePlantModel:
                     f"t = {t:.6g} s")
 
     def _integrate(self, t: float, h: float, Fr: float, Fl: float, Ft: float,
-                   v_cmd: float) -> None:
+                   v_cmd: float, fex: float, fey: float) -> None:
         n = max(1, math.ceil(h / self.max_substep - 1e-9))
         hs = h / n
         x = self.x
         for i in range(n):
-            x = self._rk4(x, hs, Fr, Fl, Ft, v_cmd)
+            x = self._rk4(x, hs, Fr, Fl, Ft, v_cmd, fex, fey)
             self._check_workspace(x, t + (i + 1) * hs)
             self.x = x
 
     def step(self, t: float, h: float, F_trolley: float, F_bridge_right: float,
-             F_bridge_left: float, v_hoist_ref: float) -> None:
+             F_bridge_left: float, v_hoist_ref: float, F_wind_x: float = 0.0,
+             F_wind_y: float = 0.0) -> None:
         """Integrate from ``t`` to ``t + h`` [s] with the inputs held constant.
 
         Args:
@@ -507,6 +456,8 @@ class CranePlantModel:
             F_bridge_left: Left bridge drive force [N].
             v_hoist_ref: Hoist rope-speed command [m/s], positive pays out; saturated at
                 ``±v_hoist_max``.
+            F_wind_x, F_wind_y: External force on the load [N], added to the generated
+                load force (:mod:`.load_forces`).
 
         Raises:
             InputError: A non-finite input, ``|F| > 1e7 N`` or ``|v_hoist_ref| > 10 m/s``,
@@ -516,8 +467,11 @@ class CranePlantModel:
         """
         if not (abs(F_trolley) <= F_ABS_LIMIT and abs(F_bridge_right) <= F_ABS_LIMIT
                 and abs(F_bridge_left) <= F_ABS_LIMIT
-                and abs(v_hoist_ref) <= V_HOIST_REF_ABS_LIMIT):  # also for NaN
+                and abs(v_hoist_ref) <= V_HOIST_REF_ABS_LIMIT
+                and abs(F_wind_x) <= F_ABS_LIMIT and abs(F_wind_y) <= F_ABS_LIMIT):  # NaN too
             for name, val, lim, unit in (("F_trolley", F_trolley, F_ABS_LIMIT, "N"),
+                                         ("F_wind_x", F_wind_x, F_ABS_LIMIT, "N"),
+                                         ("F_wind_y", F_wind_y, F_ABS_LIMIT, "N"),
                                          ("F_bridge_right", F_bridge_right, F_ABS_LIMIT, "N"),
                                          ("F_bridge_left", F_bridge_left, F_ABS_LIMIT, "N"),
                                          ("v_hoist_ref", v_hoist_ref, V_HOIST_REF_ABS_LIMIT,
@@ -529,38 +483,46 @@ class CranePlantModel:
             raise InputError(f"step size h = {h!r} s at t = {t:.6g} s must be finite and > 0")
         Fr, Fl, Ft = float(F_bridge_right), float(F_bridge_left), float(F_trolley)
         v_cmd = max(-self.v_hoist_max, min(self.v_hoist_max, float(v_hoist_ref)))
+        fex, fey = float(F_wind_x), float(F_wind_y)
+        lf = self.load_force
+        if lf.active:
+            gx, gy = lf.force()
+            fex += gx
+            fey += gy
+        h_step = h
         t_end = t + h
         if not self.load_changed and self.t_change < t_end:
             if self.t_change > t:
-                self._integrate(t, self.t_change - t, Fr, Fl, Ft, v_cmd)
+                self._integrate(t, self.t_change - t, Fr, Fl, Ft, v_cmd, fex, fey)
                 t, h = self.t_change, t_end - self.t_change
             # Generalised velocities stay as they are: the hook keeps its velocity.
             self.m_l = self.m_load_after
             self.load_changed = True
-        self._integrate(t, h, Fr, Fl, Ft, v_cmd)
+        self._integrate(t, h, Fr, Fl, Ft, v_cmd, fex, fey)
         self.t = t_end
-        self._inputs = (Fr, Fl, Ft, v_cmd)
-        self._update_outputs()
+        self._inputs = (Fr, Fl, Ft, v_cmd, fex, fey)
+        if lf.active:
+            lf.advance(h_step)
+        self._update_outputs(h_step)
 
     # -- outputs ------------------------------------------------------------------------
 
     def rope_force(self) -> float:
-        """Rope force T [N] at the current state with the last inputs: ``m_l (g⃗ − a_l)·e``."""
+        """Rope force T [N] at the current state with the last inputs: ``m_l (g⃗ − a_l)·e + F·e``
+        (inextensible rope), ``k (ρ − l) + c (ρ̇ − l̇)`` (elastic rope)."""
         return self._deriv(self.x, *self._inputs, want_tension=True)[-1]
 
-    def _update_outputs(self) -> None:
-        x = self.x
-        xr, xl, y, px, py, vr, vl, vy, wx, wy, ln, ld = x
-        meas = [y, vy, xr, xl, vr, vl, ln, ld, px, py, wx, wy, self.rope_force()]
-        if self._noisy:
-            # tolist(): the same doubles as Python floats (numpy scalar arithmetic on 13
-            # values cost more than the rest of the outputs; profiled).
-            e = self.rng.standard_normal(len(meas)).tolist()
-            meas = [m + s * ei for m, s, ei in zip(meas, self._noise_std, e, strict=True)]
-        if self._quantised:
-            meas = [round(m / q) * q if q > 0.0 else m
-                    for m, q in zip(meas, self._quant, strict=True)]
-        out = dict(zip(_MEASURED_NAMES, map(float, meas), strict=True))
+    def _true_measured(self) -> list[float]:
+        """True values of the measured outputs (sensors.MEASURED order, SI units)."""
+        xr, xl, y, px, py, vr, vl, vy, wx, wy, ln, ld = self.x[:12]
+        return [y, vy, xr, xl, vr, vl, ln, ld, px, py, wx, wy, self.rope_force()]
+
+    def _update_outputs(self, h: float) -> None:
+        """Outputs after a step of ``h`` s (0 at the start)."""
+        meas = self.sensors.measure(self.t, h, self._true_measured())
+        out = dict(zip(MEASURED_NAMES, map(float, meas), strict=True))
+        xr, xl, y, px, py = self.x[:5]
+        ln = self.x[_RHO] if self.elastic else self.x[_L]
         ym, xrm, xlm = out["y_trolley"], out["x_bridge_right"], out["x_bridge_left"]
         out["x_trolley"] = xrm + (xlm - xrm) * (0.5 + ym / self.L)
         sx, cx, sy, cy = math.sin(px), math.cos(px), math.sin(py), math.cos(py)
@@ -576,8 +538,15 @@ class CranePlantModel:
 
     def energy(self) -> float:
         """Total mechanical energy [J]: kinetic energy plus ``m_l g z_load`` (z = 0 at the
-        suspension point; bridge and trolley move horizontally)."""
-        xr, xl, y, px, py, vr, vl, vy, wx, wy, ln, ld = self.x
+        suspension point; bridge and trolley move horizontally), plus the elastic rope's
+        spring energy ``k/2 max(ρ − l, 0)²`` with ``k = EA/l`` (its value at the current
+        rope length)."""
+        xr, xl, y, px, py, vr, vl, vy, wx, wy, ln, ld = self.x[:12]
+        spring = 0.0
+        if self.elastic:
+            lh = ln
+            ln, ld = self.x[_RHO], self.x[_RHOD]
+            spring = 0.5 * self.EA / lh * max(ln - lh, 0.0) ** 2
         a = 0.5 - y / self.L
         b = 0.5 + y / self.L
         dL = (xl - xr) / self.L
@@ -590,7 +559,7 @@ class CranePlantModel:
         vlz = ln * (sx * cy * wx + cx * sy * wy) - ld * cx * cy
         ke = (0.5 * self.m_b * (vc * vc + vd * vd / 12.0) + 0.5 * self.m_t * (vtx * vtx + vy * vy)
               + 0.5 * self.m_l * (vlx * vlx + vly * vly + vlz * vlz))
-        return ke - self.m_l * self.g * ln * cx * cy
+        return ke - self.m_l * self.g * ln * cx * cy + spring
 
     # -- state --------------------------------------------------------------------------
 
@@ -603,7 +572,8 @@ class CranePlantModel:
             "load_changed": self.load_changed,
             "inputs": list(self._inputs),
             "outputs": dict(self._out),
-            "rng": self.rng.bit_generator.state,
+            "sensors": self.sensors.get_state(),
+            "load_force": self.load_force.get_state(),
         }
 
     def set_state(self, state: dict[str, Any]) -> None:
@@ -612,7 +582,8 @@ class CranePlantModel:
         self.x = [float(v) for v in state["x"]]
         self.m_l = float(state["m_load"])
         self.load_changed = bool(state["load_changed"])
-        Fr, Fl, Ft, v = (float(v) for v in state["inputs"])
-        self._inputs = (Fr, Fl, Ft, v)
+        Fr, Fl, Ft, v, fex, fey = (float(v) for v in state["inputs"])
+        self._inputs = (Fr, Fl, Ft, v, fex, fey)
         self._out = {k: float(v) for k, v in state["outputs"].items()}
-        self.rng.bit_generator.state = state["rng"]
+        self.sensors.set_state(state["sensors"])
+        self.load_force.set_state(state["load_force"])

@@ -7,12 +7,13 @@ from .base import CraneSlave
 
 
 class Drive(CraneSlave):
-    """One drive: ``F_ref`` (N) in, ``F`` (N) out; lag, rate limit, saturation."""
+    """One drive: ``F_ref`` (N) in, ``F`` (N) out; dead time, lag, rate limit, saturation."""
 
     PARAMS = DRIVE_PARAMS
     INPUTS = DRIVE_INPUTS
     OUTPUTS = DRIVE_OUTPUTS
-    description = "Drive with first-order lag, rate limit and saturation (vendor stand-in)"
+    description = ("Drive with dead time, first-order lag, rate limit and saturation "
+                   "(vendor stand-in)")
 
     def _create_model(self, params, strings):
         return DriveModel(**params)

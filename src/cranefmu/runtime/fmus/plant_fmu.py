@@ -14,7 +14,8 @@ class CranePlant(CraneSlave):
     OUTPUTS = PLANT_OUTPUTS
     DEFAULT_STEP = 1e-3
     description = ("Overhead crane plant: bridge with two drives and skew, trolley, speed-"
-                   "controlled hoist, 3-D load pendulum, drive friction, sensor noise")
+                   "controlled hoist, 3-D load pendulum, drive friction, sensor noise, "
+                   "lag and delay, elastic rope, forces on the load")
 
     def _create_model(self, params, strings):
         return CranePlantModel(**params)
@@ -24,5 +25,6 @@ class CranePlant(CraneSlave):
 
     def _step(self, t, h, inputs):
         self.model.step(t, h, inputs["F_trolley"], inputs["F_bridge_right"],
-                        inputs["F_bridge_left"], inputs["v_hoist_ref"])
+                        inputs["F_bridge_left"], inputs["v_hoist_ref"], inputs["F_wind_x"],
+                        inputs["F_wind_y"])
         return self.model.outputs()
