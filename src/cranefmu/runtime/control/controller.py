@@ -23,6 +23,24 @@ instant, the outputs are held until the next sample):
 8. Force limits per drive; the observers see the limited forces (anti-windup) and clamp
    their estimates.
 
+Real-crane extensions (each off by default):
+
+* Measurement latency ``measurement_delay`` = τ (:mod:`.prediction`): the observers and
+  the mass estimate work on the delayed measurements with the mean forces that acted over
+  the same delayed interval; the control law (steps 3–7) runs on the state predicted over
+  τ with the design model and the commands sent since.
+* Force on the load (``observer_pole_load`` > 0): a reduced-order observer on the load's
+  horizontal momentum ``p_l = m̂_l v_l`` (``v_l`` from the measured trolley velocity, rope
+  length, angles and rates), ``ṗ_l = −T e_h + F_e`` with the measured rope force ``T``
+  (:class:`.observer.DisturbanceObserver`, d = −F_e). The estimate F̂_e enters the flat
+  output as an acceleration offset, ``ẍ_l,d → ẍ_l,d − F̂_e,x/m̂_l`` (likewise y): the state
+  transformation then tilts the desired rope so that its horizontal pull balances F̂_e,
+  and the inverse dynamics ``m_l ẍ_l,d`` lose the part the force supplies. A constant
+  force on the load then leaves no steady-state error.
+* Elastic rope (``model_rope_EA`` > 0): the load distance is taken as
+  ``l_rope (1 + F_rope/EA)`` (static stretch), so the hoist lowers the load to the
+  desired height and not the unstretched rope.
+
 Bridge synchronisation (skew ≤ 5 mm with unequal drive friction and an eccentric trolley).
 The paper's sync PD alone leaves a static skew ``x_d = l_br² Δ/(2 K_p)`` for a constant
 difference Δ of the drive friction forces, and a transient skew whenever the trolley sits
@@ -70,6 +88,7 @@ from .feedforward import (
 from .hoist import HoistController
 from .observer import DisturbanceObserver, LoadMassEstimator
 from .pbc import AxisModel, PbcLaw, check_design_conditions, design_conditions_hold
+from .prediction import CommandHistory, predict
 from .scheduling import CONTROL_DESIGN_PARAMS, GainSchedule
 
 _MODEL_PARAMS: tuple[ParamSpec, ...] = (
@@ -130,6 +149,18 @@ _LOOP_PARAMS: tuple[ParamSpec, ...] = (
               min_open=True),
     ParamSpec("Ts", 1e-3, "s", "controller sample time (outputs are held between samples)",
               1e-5, 1.0),
+    ParamSpec("measurement_delay", 0.0, "s",
+              "latency of the measurements (all of them); compensated by predicting the "
+              "state over it with the controller's model and the commands sent; 0 = none",
+              0.0, 0.5),
+    ParamSpec("observer_pole_load", 0.0, "1/s",
+              "pole of the observer of the horizontal force on the load (wind, a worker "
+              "guiding it); 0 = no such observer", 0.0, 1e3),
+    ParamSpec("observer_limit_load", 2000.0, "N", "clamp of the estimated force on the load",
+              0.0, 1e6),
+    ParamSpec("model_rope_EA", 0.0, "N",
+              "controller model: axial stiffness EA of the reeving (load distance taken as "
+              "l_rope (1 + F_rope/EA)); 0 = rigid rope", 0.0, 1e10),
     ParamSpec("workspace_x_min", 0.0, "m", "runway start: smallest desired trolley x",
               -1e4, 1e4),
     ParamSpec("workspace_x_max", 30.0, "m", "runway end: largest desired trolley x",
@@ -277,6 +308,16 @@ class CraneController:
         # feedforward parts and the rope-force terms at the last sample.
         self._last = {"F_y": 0.0, "F_r": 0.0, "F_l": 0.0, "ffc_y": 0.0, "ffc_r": 0.0,
                       "ffc_l": 0.0, "T_y": 0.0, "T_x": 0.0, "Q_d": 0.0}
+        self.tau = p["measurement_delay"]
+        #: Commands with the times they act from (latency compensation only).
+        self.history = CommandHistory(self.tau + 2.0 * p["Ts"] + 1.0)
+        self.load_obs = p["observer_pole_load"] > 0.0
+        pole_l = p["observer_pole_load"] if self.load_obs else 1.0
+        self.obs_lx = DisturbanceObserver(pole_l, p["observer_limit_load"])
+        self.obs_ly = DisturbanceObserver(pole_l, p["observer_limit_load"])
+        #: Horizontal rope force on the load at the last sample, −T e_x and −T e_y [N].
+        self._rope_load = (0.0, 0.0)
+        self.rope_EA = p["model_rope_EA"]
 
     @staticmethod
     def _friction_params(p: Mapping[str, float], drive: str) -> dict[str, float]:
@@ -294,14 +335,20 @@ class CraneController:
     def initial_outputs(self, inputs: Mapping[str, float], t0: float = 0.0) -> dict[str, float]:
         """Outputs at the start time ``t0`` (s, for messages); (re)initialises observers, the
         mass estimate and the hoist integral from ``inputs``."""
+        inputs = self._effective_rope(inputs)
         ds = self._desired(t0, inputs)
         self.mass.reset(inputs["F_rope"], ds.a_load)
         p_c, p_d = self._momenta(inputs)
         self.obs_y.reset(self.m_k * inputs["v_trolley"])
         self.obs_c.reset(p_c)
         self.obs_d.reset(p_d)
+        if self.load_obs:
+            (plx, ply), self._rope_load = self._load_terms(inputs)
+            self.obs_lx.reset(plx)
+            self.obs_ly.reset(ply)
         self._since = 0.0
         self.hoist.v_int = 0.0
+        self.history.entries = []
         self._held = self._sample(t0, 0.0, inputs, ds, self._rope_terms(inputs))
         return dict(self._held)
 
@@ -316,19 +363,39 @@ class CraneController:
             return dict(self._held)
         dt, self._since = self._since, 0.0
         tau = t + h
-        ds = self._desired(tau, inputs)
-        self.mass.update(dt, inputs["F_rope"], ds.a_load)
-        rope = self._rope_terms(inputs)
-        self._update_observers(dt, inputs, rope)
-        self._held = self._sample(tau, dt, inputs, ds, rope)
+        m = self._effective_rope(inputs)
+        ds = self._desired(tau, m)
+        if self.tau > 0.0:
+            # Measurements of tau - delay: the desired acceleration and the forces of then.
+            past = self.history.mean(tau - self.tau - dt, tau - self.tau)
+            self.mass.update(dt, m["F_rope"], (past["a_x"], past["a_y"], past["a_z"]))
+        else:
+            past = None
+            self.mass.update(dt, m["F_rope"], ds.a_load)
+        rope = self._rope_terms(m)
+        self._update_observers(dt, m, rope, past)
+        if self.tau > 0.0:
+            m = predict(m, self.history.segments(tau - self.tau, tau), m_k=self.m_k,
+                        m_b=self.m_b, l_b=self.l_b, m_l=self.mass.m_hat, g=self.g,
+                        T_h=self.p["model_T_hoist"], d_y=self.obs_y.d_hat,
+                        d_c=self.obs_c.d_hat, F_load=self.load_force_hat())
+        self._held = self._sample(tau, dt, m, ds, rope)
         return dict(self._held)
+
+    def load_force_hat(self) -> tuple[float, float]:
+        """Estimated horizontal force on the load (x, y) in N (0 without its observer)."""
+        if not self.load_obs:
+            return 0.0, 0.0
+        return -self.obs_lx.d_hat, -self.obs_ly.d_hat
 
     def get_state(self) -> dict[str, Any]:
         """JSON-able hidden state (observers, mass filter, held outputs, step bookkeeping)."""
         return {"obs_y": self.obs_y.get_state(), "obs_c": self.obs_c.get_state(),
                 "obs_d": self.obs_d.get_state(), "mass": self.mass.get_state(),
                 "hoist": self.hoist.get_state(),
-                "held": dict(self._held), "since": self._since, "last": dict(self._last)}
+                "held": dict(self._held), "since": self._since, "last": dict(self._last),
+                "obs_lx": self.obs_lx.get_state(), "obs_ly": self.obs_ly.get_state(),
+                "rope_load": list(self._rope_load), "history": self.history.get_state()}
 
     def set_state(self, state: Mapping[str, Any]) -> None:
         """Restore what :meth:`get_state` returned."""
@@ -340,6 +407,11 @@ class CraneController:
         self._held = {k: float(v) for k, v in state["held"].items()}
         self._since = float(state["since"])
         self._last = {k: float(v) for k, v in state["last"].items()}
+        self.obs_lx.set_state(state["obs_lx"])
+        self.obs_ly.set_state(state["obs_ly"])
+        rx, ry = state["rope_load"]
+        self._rope_load = (float(rx), float(ry))
+        self.history.set_state(state["history"])
 
     # -- internals ----------------------------------------------------------------------
 
@@ -359,10 +431,46 @@ class CraneController:
         q_d = t_x * y / self.l_b + bridge.skew_coupling_force(self.m_k, v_xk, v_y, self.l_b)
         return F * math.sin(py), t_x, q_d
 
+    def _effective_rope(self, m: Mapping[str, float]) -> Mapping[str, float]:
+        """With a rope model (``model_rope_EA`` > 0): the load distance
+        ``l_rope (1 + F_rope/EA)`` in place of the measured (unstretched) rope length."""
+        if self.rope_EA <= 0.0:
+            return m
+        out = dict(m)
+        out["l_rope"] = m["l_rope"] * (1.0 + max(m["F_rope"], 0.0) / self.rope_EA)
+        return out
+
+    def _load_terms(self, m: Mapping[str, float]
+                    ) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Horizontal load momentum ``m̂_l v_l`` (x, y) in kg·m/s from the measurements
+        (interface angle definitions) and the rope force on the load ``−T e`` (x, y) in N."""
+        F, px, py = m["F_rope"], m["phi_x"], m["phi_y"]
+        ln, lnd, wx, wy = m["l_rope"], m["v_rope"], m["omega_x"], m["omega_y"]
+        sx, cx, sy, cy = math.sin(px), math.cos(px), math.sin(py), math.cos(py)
+        y, v_y = m["y_trolley"], m["v_trolley"]
+        v_xk = bridge.trolley_x_rate(m["x_bridge_right"], m["x_bridge_left"],
+                                     m["v_bridge_right"], m["v_bridge_left"], y, v_y, self.l_b)
+        v_lx = v_xk + lnd * sx * cy + ln * (cx * cy * wx - sx * sy * wy)
+        v_ly = v_y + lnd * sy + ln * cy * wy
+        m_l = self.mass.m_hat
+        return (m_l * v_lx, m_l * v_ly), (-F * sx * cy, -F * sy)
+
     def _update_observers(self, dt: float, m: Mapping[str, float],
-                          rope: tuple[float, float, float]) -> None:
+                          rope: tuple[float, float, float],
+                          past: Mapping[str, float] | None = None) -> None:
+        """Observer updates over the last ``dt`` s; ``past``: the mean forces over the
+        delayed interval the measurements ``m`` close (latency compensation)."""
         t_y, t_x, q_d = rope  # _rope_terms(m)
         last = self._last
+        if past is not None:
+            last = {**last, **{k: past[k] for k in ("F_y", "F_r", "F_l", "ffc_y", "ffc_r",
+                                                    "ffc_l")}}
+        if self.load_obs:
+            (plx, ply), rope_load = self._load_terms(m)
+            rx0, ry0 = self._rope_load
+            self.obs_lx.update(dt, plx, 0.5 * (rx0 + rope_load[0]))
+            self.obs_ly.update(dt, ply, 0.5 * (ry0 + rope_load[1]))
+            self._rope_load = rope_load
         # Mean generalised forces over the step: forces held, rope terms trapezoidal.
         u_y = last["F_y"] - last["ffc_y"] + 0.5 * (last["T_y"] + t_y)
         u_c = (last["F_r"] + last["F_l"] - last["ffc_r"] - last["ffc_l"]
@@ -391,7 +499,12 @@ class CraneController:
     def _desired(self, t: float, m: Mapping[str, float]) -> DesiredState:
         self._check_measurements(t, m)
         try:
-            ds = state_transformation(m, self.g)
+            if self.load_obs:
+                fx, fy = self.load_force_hat()
+                m_l = self.mass.m_hat
+                ds = state_transformation(m, self.g, (fx / m_l, fy / m_l))
+            else:
+                ds = state_transformation(m, self.g)
         except ValueError as exc:
             raise TrajectoryError(f"reference at t = {t:.6g} s refused: {exc}") from None
         p = self.p
@@ -465,6 +578,11 @@ class CraneController:
         t_y, t_x, q_d = rope
         self._last = {"F_y": F_y, "F_r": F_r, "F_l": F_l, "ffc_y": uffc_y, "ffc_r": ffc_r,
                       "ffc_l": ffc_l, "T_y": t_y, "T_x": t_x, "Q_d": q_d}
+        if self.tau > 0.0:
+            a_x, a_y, a_z = ds.a_load
+            self.history.push(t, {"F_y": F_y, "F_r": F_r, "F_l": F_l, "ffc_y": uffc_y,
+                                  "ffc_r": ffc_r, "ffc_l": ffc_l, "v_h": v_h, "a_x": a_x,
+                                  "a_y": a_y, "a_z": a_z})
         out = {
             "F_trolley": F_y, "F_bridge_right": F_r, "F_bridge_left": F_l, "v_hoist_ref": v_h,
             "u_pbc_x": upbc_x, "u_id_x": uid_x, "u_ffc_x": ffc_r + ffc_l, "u_ff_x": uff_x,

@@ -108,13 +108,19 @@ def _atan(u: _D2) -> _D2:
     return (math.atan(u[0]), t1, (u[2] - t1 * 2.0 * u[0] * u[1]) / d0)
 
 
-def state_transformation(ref: Mapping[str, float], g: float = 9.81) -> DesiredState:
+def state_transformation(ref: Mapping[str, float], g: float = 9.81,
+                         f_load: tuple[float, float] = (0.0, 0.0)) -> DesiredState:
     """Exact 3-D state transformation (flat output → desired state), see module docstring.
 
     Args:
         ref: ``x_ref, y_ref, z_ref`` (m) and ``*_ref_d1 … *_ref_d4`` (m/s … m/s⁴), the desired
             load position and its derivatives.
         g: gravitational acceleration, m/s².
+        f_load: a horizontal force on the load divided by the load mass, (x, y) in m/s².
+            Newton's law becomes ``m_l a_l = m_l g_vec + m_l f_load + T_vec``: the rope is
+            then parallel to ``(ẍ_l − f_x, ÿ_l − f_y, z̈_l + g)``, so these replace ``ẍ_l, ÿ_l``
+            wherever they give the rope direction, and ``a_load`` carries them too (what the
+            drives must supply); the load position and its derivatives are unchanged.
 
     Returns:
         The desired trolley positions, rope length and angles with their first two time
@@ -133,8 +139,8 @@ def state_transformation(ref: Mapping[str, float], g: float = 9.81) -> DesiredSt
     if not ref["z_ref"] < 0.0:
         raise ValueError(f"z_ref = {ref['z_ref']!r} m: the load must hang below the trolley "
                          "(z < 0)")
-    ax = (ref["x_ref_d2"], ref["x_ref_d3"], ref["x_ref_d4"])
-    ay = (ref["y_ref_d2"], ref["y_ref_d3"], ref["y_ref_d4"])
+    ax = (ref["x_ref_d2"] - f_load[0], ref["x_ref_d3"], ref["x_ref_d4"])
+    ay = (ref["y_ref_d2"] - f_load[1], ref["y_ref_d3"], ref["y_ref_d4"])
     azg = (ref["z_ref_d2"] + g, ref["z_ref_d3"], ref["z_ref_d4"])
     if not azg[0] > 0.0:
         raise ValueError(f"z_ref_d2 = {ref['z_ref_d2']!r} m/s²: the load would fall faster "
@@ -152,7 +158,7 @@ def state_transformation(ref: Mapping[str, float], g: float = 9.81) -> DesiredSt
         AxisTrajectory(x[0] + lead_x[0], x[1] + lead_x[1], x[2] + lead_x[2]),
         AxisTrajectory(y[0] + lead_y[0], y[1] + lead_y[1], y[2] + lead_y[2]),
         AxisTrajectory(*rope), AxisTrajectory(*phi_x), AxisTrajectory(*phi_y),
-        (ref["x_ref_d2"], ref["y_ref_d2"], ref["z_ref_d2"]))
+        (ax[0], ay[0], ref["z_ref_d2"]))
 
 
 def state_transformation_linear(y_l: float, y_l_d1: float, y_l_d2: float, y_l_d3: float,
