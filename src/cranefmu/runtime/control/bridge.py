@@ -89,3 +89,23 @@ def force_split(u: float, m_phi: float, l_br: float) -> tuple[float, float]:
         l_br: span, m.
     """
     return 0.5 * u - m_phi / l_br, 0.5 * u + m_phi / l_br
+
+
+def limit_forces(F_r: float, F_l: float, F_max: float) -> tuple[float, float]:
+    """Both drive forces within ``±F_max`` (N), the synchronising difference first.
+
+    Clamping each drive on its own would, once both saturate, lose the force difference
+    that holds the skew (the bridge yaws away). Here the half difference
+    ``δ = (F_l − F_r)/2`` is kept (itself limited to ``±F_max``) and the common part
+    ``c = (F_r + F_l)/2`` is limited to ``±(F_max − |δ|)``; forces within the limit are
+    returned unchanged.
+
+    Args:
+        F_r, F_l: right / left drive force wanted, N.  F_max: limit of each drive, N (> 0).
+    """
+    if -F_max <= F_r <= F_max and -F_max <= F_l <= F_max:
+        return F_r, F_l
+    delta = max(-F_max, min(F_max, 0.5 * (F_l - F_r)))
+    room = F_max - abs(delta)
+    c = max(-room, min(room, 0.5 * (F_r + F_l)))
+    return c - delta, c + delta

@@ -20,8 +20,12 @@ instant, the outputs are held until the next sample):
    skew.
 7. Hoist: ``v_hoist_ref = l̇_d + T_h l̈_d + k_hoist e + k_hoist_i ∫e`` with
    ``e = l_d − l_rope`` (:mod:`.hoist`).
-8. Force limits per drive; the observers see the limited forces (anti-windup) and clamp
-   their estimates.
+8. Force limits per drive (``F_trolley_max``, ``F_bridge_max``; set them to the drives'
+   own limits); the bridge keeps its synchronising force difference when the limit bites
+   (:func:`.bridge.limit_forces`). Anti-windup: the observers are fed the limited forces
+   (what the drives deliver), so a limit that bites is not mistaken for a disturbance,
+   and they clamp their estimates; the hoist integral stops while its command saturates.
+   The IDA-PBC law itself has no integrating part.
 
 Real-crane extensions (each off by default):
 
@@ -73,10 +77,12 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+from ..drive import DriveModel
 from ..errors import DesignConditionError, InputError, ParameterError, TrajectoryError
-from ..friction import friction_force, friction_param_specs
-from ..params import ParamSpec, VarSpec, validate
+from ..friction import friction_force
+from ..params import validate
 from . import bridge
+from .controller_params import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, CONTROLLER_PARAMS
 from .feedforward import (
     DesiredState,
     inverse_dynamics_x,
@@ -91,152 +97,7 @@ from .pbc import AxisModel, PbcLaw, check_design_conditions, design_conditions_h
 from .prediction import CommandHistory, predict
 from .scheduling import CONTROL_DESIGN_PARAMS, GainSchedule
 
-_MODEL_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec("m_trolley", 1200.0, "kg", "controller model: trolley mass with hoist",
-              1.0, 1e6, min_open=True),
-    ParamSpec("m_bridge", 5000.0, "kg", "controller model: bridge mass with end carriages",
-              1.0, 1e6, min_open=True),
-    ParamSpec("l_bridge", 8.7, "m", "controller model: bridge span (drive distance)",
-              0.5, 100.0),
-    ParamSpec("g", 9.81, "m/s2", "controller model: gravitational acceleration", 9.0, 10.5),
-    *friction_param_specs("trolley", 400.0, 300.0, 150.0, 0.02, prefix="model_friction"),
-    *friction_param_specs("bridge_right", 600.0, 500.0, 200.0, 0.02, prefix="model_friction"),
-    *friction_param_specs("bridge_left", 600.0, 500.0, 200.0, 0.02, prefix="model_friction"),
-    ParamSpec("model_friction_v_smooth", 1e-3, "m/s",
-              "controller model: smoothing velocity of the friction sign function",
-              1e-6, 1.0, min_open=True),
-    ParamSpec("model_T_hoist", 0.05, "s",
-              "controller model: time constant of the speed-controlled hoist drive", 0.0, 10.0),
-)
-
-_SCHEDULING_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec("m_load_min", 100.0, "kg", "scheduling range: smallest load mass", 1.0, 1e5),
-    ParamSpec("m_load_max", 5100.0, "kg", "scheduling range: largest load mass", 1.0, 1e5),
-    ParamSpec("l_rope_min", 0.5, "m", "scheduling range: shortest rope", 0.05, 100.0),
-    ParamSpec("l_rope_max", 5.0, "m", "scheduling range: longest rope", 0.05, 100.0),
-    ParamSpec("m_load_tau", 0.3, "s", "time constant of the load-mass estimate's filter",
-              1e-3, 100.0),
-)
-
-_LOOP_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec("observer_pole_y", 100.0, "1/s",
-              "pole of the trolley disturbance observer (error decays as exp(-L t))",
-              0.0, 1e4, min_open=True),
-    ParamSpec("observer_pole_x", 100.0, "1/s",
-              "pole of the bridge (centre) disturbance observer", 0.0, 1e4, min_open=True),
-    ParamSpec("observer_pole_skew", 100.0, "1/s",
-              "pole of the bridge skew disturbance observer", 0.0, 1e4, min_open=True),
-    ParamSpec("observer_limit_y", 5000.0, "N", "clamp of the trolley disturbance estimate",
-              0.0, 1e7),
-    ParamSpec("observer_limit_x", 10000.0, "N", "clamp of the bridge disturbance estimate",
-              0.0, 1e7),
-    ParamSpec("observer_limit_skew", 5000.0, "N",
-              "clamp of the skew disturbance estimate (half the drive force difference)",
-              0.0, 1e7),
-    ParamSpec("sync_K_p", 6.0e6, "N*m/rad",
-              "synchronisation PD: proportional gain K_p,GLR on the skew angle", 0.0, 1e10),
-    ParamSpec("sync_K_d", 6.0e5, "N*m*s/rad",
-              "synchronisation PD: derivative gain K_d,GLR on the skew rate", 0.0, 1e9),
-    ParamSpec("k_hoist", 8.0, "1/s", "hoist rope-length feedback gain", 0.0, 1e3),
-    ParamSpec("k_hoist_i", 16.0, "1/s2", "hoist rope-length integral gain", 0.0, 1e5),
-    ParamSpec("hoist_integral_limit", 0.05, "m/s",
-              "clamp of the hoist integral term (anti-windup)", 0.0, 10.0),
-    ParamSpec("v_hoist_max", 0.5, "m/s", "limit of the hoist speed command", 0.0, 10.0,
-              min_open=True),
-    ParamSpec("F_trolley_max", 2.0e4, "N", "force limit of the trolley drive", 0.0, 1e7,
-              min_open=True),
-    ParamSpec("F_bridge_max", 4.0e4, "N", "force limit of each bridge drive", 0.0, 1e7,
-              min_open=True),
-    ParamSpec("Ts", 1e-3, "s", "controller sample time (outputs are held between samples)",
-              1e-5, 1.0),
-    ParamSpec("measurement_delay", 0.0, "s",
-              "latency of the measurements (all of them); compensated by predicting the "
-              "state over it with the controller's model and the commands sent; 0 = none",
-              0.0, 0.5),
-    ParamSpec("observer_pole_load", 0.0, "1/s",
-              "pole of the observer of the horizontal force on the load (wind, a worker "
-              "guiding it); 0 = no such observer", 0.0, 1e3),
-    ParamSpec("observer_limit_load", 2000.0, "N", "clamp of the estimated force on the load",
-              0.0, 1e6),
-    ParamSpec("model_rope_EA", 0.0, "N",
-              "controller model: axial stiffness EA of the reeving (load distance taken as "
-              "l_rope (1 + F_rope/EA)); 0 = rigid rope", 0.0, 1e10),
-    ParamSpec("workspace_x_min", 0.0, "m", "runway start: smallest desired trolley x",
-              -1e4, 1e4),
-    ParamSpec("workspace_x_max", 30.0, "m", "runway end: largest desired trolley x",
-              -1e4, 1e4),
-    ParamSpec("workspace_y_margin", 0.05, "m",
-              "desired trolley y must stay within ±(l_bridge/2 − margin)", 0.0, 10.0),
-    ParamSpec("workspace_l_rope_min", 0.3, "m", "shortest desired rope length accepted",
-              0.0, 100.0),
-    ParamSpec("workspace_l_rope_max", 5.5, "m", "longest desired rope length accepted",
-              0.0, 100.0),
-)
-
-#: Every parameter of the controller (FMU parameters, config checking, docs).
-CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
-    _MODEL_PARAMS + _SCHEDULING_PARAMS + tuple(CONTROL_DESIGN_PARAMS) + _LOOP_PARAMS
-)
-
-# Plausible ranges (VarSpec.min/max): generous bounds no crane of the parameter ranges can
-# leave; a value beyond them is a broken sensor or a wrong connection, and commanding full
-# force on it would be worse than stopping (the FMU refuses it with an error).
-_POS, _SPEED, _RATE = 2.0e4, 50.0, 50.0
-_MEASUREMENTS: tuple[VarSpec, ...] = (
-    VarSpec("y_trolley", "m", "measured trolley position on the bridge", 0.0, -100.0, 100.0),
-    VarSpec("v_trolley", "m/s", "measured trolley velocity", 0.0, -_SPEED, _SPEED),
-    VarSpec("x_bridge_right", "m", "measured position of the right bridge drive", 0.0,
-            -_POS, _POS),
-    VarSpec("x_bridge_left", "m", "measured position of the left bridge drive", 0.0,
-            -_POS, _POS),
-    VarSpec("v_bridge_right", "m/s", "measured velocity of the right bridge drive", 0.0,
-            -_SPEED, _SPEED),
-    VarSpec("v_bridge_left", "m/s", "measured velocity of the left bridge drive", 0.0,
-            -_SPEED, _SPEED),
-    VarSpec("l_rope", "m", "measured rope length", 2.0, 0.0, 200.0),
-    VarSpec("v_rope", "m/s", "measured rope speed", 0.0, -_SPEED, _SPEED),
-    VarSpec("phi_x", "rad", "measured rope angle phi_x", 0.0, -0.5 * math.pi, 0.5 * math.pi),
-    VarSpec("phi_y", "rad", "measured rope angle phi_y", 0.0, -0.5 * math.pi, 0.5 * math.pi),
-    VarSpec("omega_x", "rad/s", "measured rate of phi_x", 0.0, -_RATE, _RATE),
-    VarSpec("omega_y", "rad/s", "measured rate of phi_y", 0.0, -_RATE, _RATE),
-    VarSpec("F_rope", "N", "measured rope force (load cell)", 2100.0 * 9.81, -1.0e5, 1.0e7),
-)
-_DERIV_UNITS = ("m", "m/s", "m/s2", "m/s3", "m/s4")
-#: Plausible bound of the reference and its derivatives 0..4 (the workspace check of the
-#: desired state refuses positions long before; these catch broken signals).
-_REF_BOUNDS = (_POS, 100.0, 1.0e3, 1.0e4, 1.0e6)
-_REFERENCES: tuple[VarSpec, ...] = tuple(
-    VarSpec(f"{a}_ref{'' if k == 0 else f'_d{k}'}", _DERIV_UNITS[k],
-            f"desired load {a} position" + ("" if k == 0 else f", derivative {k}"),
-            -2.0 if (a == "z" and k == 0) else 0.0, -_REF_BOUNDS[k], _REF_BOUNDS[k])
-    for a in ("x", "y", "z") for k in range(5)
-)
-CONTROLLER_INPUTS: tuple[VarSpec, ...] = _MEASUREMENTS + _REFERENCES
-
-_AXIS_DIAG = (
-    ("u_pbc", "IDA-PBC feedback force (eqs. 22, 23)"),
-    ("u_id", "inverse-dynamics feedforward force"),
-    ("u_ffc", "friction feedforward force"),
-    ("u_ff", "PBC feedforward force (cancels u_pbc on the trajectory)"),
-    ("u_dc", "disturbance compensation force (observer)"),
-    ("F_dist_hat", "estimated total friction/disturbance force (model + observer)"),
-)
-CONTROLLER_OUTPUTS: tuple[VarSpec, ...] = (
-    VarSpec("F_trolley", "N", "trolley drive force command"),
-    VarSpec("F_bridge_right", "N", "right bridge drive force command"),
-    VarSpec("F_bridge_left", "N", "left bridge drive force command"),
-    VarSpec("v_hoist_ref", "m/s", "hoist rope-speed command (positive pays rope out)"),
-    *(VarSpec(f"{n}_{a}", "N", f"{a}-axis {d}") for a in ("x", "y") for n, d in _AXIS_DIAG),
-    VarSpec("m_load_hat", "kg", "estimated load mass (scheduling variable)"),
-    VarSpec("skew", "m", "bridge skew x_bridge_left - x_bridge_right"),
-    VarSpec("m_phi", "N*m", "bridge yaw torque command (sync PD + yaw feedforward)"),
-    VarSpec("F_dist_hat_skew", "N", "observed skew disturbance (half drive force difference)"),
-    VarSpec("x_trolley_d", "m", "desired trolley x position (state transformation)"),
-    VarSpec("y_trolley_d", "m", "desired trolley y position (state transformation)"),
-    VarSpec("l_rope_d", "m", "desired rope length (state transformation)"),
-    VarSpec("phi_x_d", "rad", "desired rope angle phi_x"),
-    VarSpec("phi_y_d", "rad", "desired rope angle phi_y"),
-)
+__all__ = ["CONTROLLER_INPUTS", "CONTROLLER_OUTPUTS", "CONTROLLER_PARAMS", "CraneController"]
 
 _FORCE_OUTPUTS = ("F_trolley", "F_bridge_right", "F_bridge_left")
 
@@ -318,6 +179,16 @@ class CraneController:
         #: Horizontal rope force on the load at the last sample, −T e_x and −T e_y [N].
         self._rope_load = (0.0, 0.0)
         self.rope_EA = p["model_rope_EA"]
+        #: Tension the rope stretch is computed from (desired tension of the last sample) [N].
+        self._T_rope = 0.0
+        self.drives: dict[str, DriveModel] = {}
+        if p["model_T_drive"] > 0.0 or p["model_T_dead"] > 0.0:
+            self.drives = {k: DriveModel(T_drive=p["model_T_drive"], T_dead=p["model_T_dead"],
+                                         F_max=lim, dF_max=1e9)
+                           for k, lim in (("F_y", p["F_trolley_max"]),
+                                          ("F_r", p["F_bridge_max"]),
+                                          ("F_l", p["F_bridge_max"]))}
+        self._dt_last = p["Ts"]
 
     @staticmethod
     def _friction_params(p: Mapping[str, float], drive: str) -> dict[str, float]:
@@ -335,6 +206,7 @@ class CraneController:
     def initial_outputs(self, inputs: Mapping[str, float], t0: float = 0.0) -> dict[str, float]:
         """Outputs at the start time ``t0`` (s, for messages); (re)initialises observers, the
         mass estimate and the hoist integral from ``inputs``."""
+        self._T_rope = inputs["F_rope"]
         inputs = self._effective_rope(inputs)
         ds = self._desired(t0, inputs)
         self.mass.reset(inputs["F_rope"], ds.a_load)
@@ -349,6 +221,8 @@ class CraneController:
         self._since = 0.0
         self.hoist.v_int = 0.0
         self.history.entries = []
+        for d in self.drives.values():
+            d.set_state({"F": 0.0, "line": [[None, 0.0]]})
         self._held = self._sample(t0, 0.0, inputs, ds, self._rope_terms(inputs))
         return dict(self._held)
 
@@ -362,6 +236,7 @@ class CraneController:
         if self._since < self.p["Ts"] * (1.0 - 1e-9):
             return dict(self._held)
         dt, self._since = self._since, 0.0
+        self._dt_last = dt
         tau = t + h
         m = self._effective_rope(inputs)
         ds = self._desired(tau, m)
@@ -395,7 +270,9 @@ class CraneController:
                 "hoist": self.hoist.get_state(),
                 "held": dict(self._held), "since": self._since, "last": dict(self._last),
                 "obs_lx": self.obs_lx.get_state(), "obs_ly": self.obs_ly.get_state(),
-                "rope_load": list(self._rope_load), "history": self.history.get_state()}
+                "rope_load": list(self._rope_load), "history": self.history.get_state(),
+                "T_rope": self._T_rope, "dt_last": self._dt_last,
+                "drives": {k: d.get_state() for k, d in self.drives.items()}}
 
     def set_state(self, state: Mapping[str, Any]) -> None:
         """Restore what :meth:`get_state` returned."""
@@ -412,6 +289,10 @@ class CraneController:
         rx, ry = state["rope_load"]
         self._rope_load = (float(rx), float(ry))
         self.history.set_state(state["history"])
+        self._T_rope = float(state["T_rope"])
+        self._dt_last = float(state["dt_last"])
+        for k, d in self.drives.items():
+            d.set_state(state["drives"][k])
 
     # -- internals ----------------------------------------------------------------------
 
@@ -431,13 +312,23 @@ class CraneController:
         q_d = t_x * y / self.l_b + bridge.skew_coupling_force(self.m_k, v_xk, v_y, self.l_b)
         return F * math.sin(py), t_x, q_d
 
+    def _drive_mean(self, key: str, t: float, F_cmd: float) -> float:
+        """Mean force [N] the modelled drive ``key`` delivers over the next sample period
+        (the last one, s) for the command ``F_cmd`` [N] (trapezoid of its ends)."""
+        d = self.drives[key]
+        F0 = d.F
+        return 0.5 * (F0 + d.step(t, self._dt_last if self._dt_last > 0.0 else self.p["Ts"],
+                                  F_cmd))
+
     def _effective_rope(self, m: Mapping[str, float]) -> Mapping[str, float]:
-        """With a rope model (``model_rope_EA`` > 0): the load distance
-        ``l_rope (1 + F_rope/EA)`` in place of the measured (unstretched) rope length."""
+        """With a rope model (``model_rope_EA`` > 0): the load distance ``l_rope (1 + T/EA)``
+        in place of the measured (unstretched) rope length, with ``T`` the desired rope
+        tension ``m̂_l |a_l,d − g_vec|`` of the last sample (smooth: the measured force
+        carries the bounce, which would shake the hoist and the gain schedule)."""
         if self.rope_EA <= 0.0:
             return m
         out = dict(m)
-        out["l_rope"] = m["l_rope"] * (1.0 + max(m["F_rope"], 0.0) / self.rope_EA)
+        out["l_rope"] = m["l_rope"] * (1.0 + max(self._T_rope, 0.0) / self.rope_EA)
         return out
 
     def _load_terms(self, m: Mapping[str, float]
@@ -569,18 +460,27 @@ class CraneController:
         u_r, u_l = bridge.force_split(upbc_x + uff_x + uid_x, m_phi, self.l_b)
         # Observed disturbances of centre (sum) and skew (half difference) -> per drive.
         d_c, d_d = self.obs_c.d_hat, self.obs_d.d_hat
-        F_r = _clamp(u_r + ffc_r + 0.5 * d_c - d_d, p["F_bridge_max"])
-        F_l = _clamp(u_l + ffc_l + 0.5 * d_c + d_d, p["F_bridge_max"])
+        F_r, F_l = bridge.limit_forces(u_r + ffc_r + 0.5 * d_c - d_d,
+                                       u_l + ffc_l + 0.5 * d_c + d_d, p["F_bridge_max"])
 
         # Hoist along the exact desired rope length.
         v_h = self.hoist.command(dt, ds.l.d0, ds.l.d1, ds.l.d2, m["l_rope"])
 
         t_y, t_x, q_d = rope
-        self._last = {"F_y": F_y, "F_r": F_r, "F_l": F_l, "ffc_y": uffc_y, "ffc_r": ffc_r,
+        # The forces that act until the next sample: the commands, or what the modelled
+        # drives deliver of them (mean over the expected sample period).
+        Fa_y, Fa_r, Fa_l = F_y, F_r, F_l
+        if self.drives:
+            Fa_y, Fa_r, Fa_l = (self._drive_mean(k, t, F) for k, F in
+                                (("F_y", F_y), ("F_r", F_r), ("F_l", F_l)))
+        if self.rope_EA > 0.0:
+            ax, ay, az = ds.a_load
+            self._T_rope = m_l * math.sqrt(ax * ax + ay * ay + (az + self.g) ** 2)
+        self._last = {"F_y": Fa_y, "F_r": Fa_r, "F_l": Fa_l, "ffc_y": uffc_y, "ffc_r": ffc_r,
                       "ffc_l": ffc_l, "T_y": t_y, "T_x": t_x, "Q_d": q_d}
         if self.tau > 0.0:
             a_x, a_y, a_z = ds.a_load
-            self.history.push(t, {"F_y": F_y, "F_r": F_r, "F_l": F_l, "ffc_y": uffc_y,
+            self.history.push(t, {"F_y": Fa_y, "F_r": Fa_r, "F_l": Fa_l, "ffc_y": uffc_y,
                                   "ffc_r": ffc_r, "ffc_l": ffc_l, "v_h": v_h, "a_x": a_x,
                                   "a_y": a_y, "a_z": a_z})
         out = {
