@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from cranefmu.tools import bench
 from cranefmu.cosim.master import FmuSpec, System, read_model_description, simulate_system
+from cranefmu.tools import bench
 
 
 def _chain(drive: Path, stop: float = 0.1) -> System:
@@ -18,16 +18,15 @@ def _chain(drive: Path, stop: float = 0.1) -> System:
                   stop=stop)
 
 
-def test_timed_master_counts_every_fmi_call_and_leaves_the_master_unchanged(
+def test_timed_slave_factory_counts_every_fmi_call_and_leaves_the_master_unchanged(
         fmu_paths: dict[str, Path]) -> None:
     from cranefmu.cosim import master
 
     system = _chain(fmu_paths["Drive"])
-    original = master._Slave
+    original = master.Slave
     times = bench.CallTimes()
-    with bench.timed_master(times):
-        res = simulate_system(system)
-    assert master._Slave is original
+    res = simulate_system(system, slave_factory=bench.timed_slave_factory(times))
+    assert master.Slave is original
     steps = 10
     acc = {k: v for k, v in times.acc.items()}
     assert acc[("d1", "doStep")][1] == steps and acc[("d2", "doStep")][1] == steps

@@ -240,7 +240,7 @@ def test_without_a_compiler_the_plain_fmu_is_built_and_explained(monkeypatch, tm
 
 
 def test_cli_build_into_a_folder(tmp_path: Path) -> None:
-    res = subprocess.run([sys.executable, "-m", "cranefmu.cli", "build", "--out", str(tmp_path),
+    res = subprocess.run([sys.executable, "-m", "cranefmu", "build", "--out", str(tmp_path),
                           "--only", "Drive"], capture_output=True, text=True, timeout=120,
                          check=False)
     assert res.returncode == 0, res.stderr

@@ -29,7 +29,7 @@ def step_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _cli(*args: str, timeout: float = 120, **kw) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "cranefmu.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "cranefmu", *args], capture_output=True,
                           text=True, timeout=timeout, cwd=kw.pop("cwd", None), **kw)
 
 
@@ -181,7 +181,7 @@ def test_ctrl_c_stops_the_run_with_exit_130_and_partial_results(fmu_dir, step_fm
     cfg = _failing_config(tmp_path, step_fmu, fmu_dir, 60.0, t_sleep=0.0, sleep_s=0.005,
                           touch_file=str(marker))
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "cranefmu.cli", "run", str(cfg), "--out",
+    proc = subprocess.Popen([sys.executable, "-m", "cranefmu", "run", str(cfg), "--out",
                              str(out), "--no-plots"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env={**os.environ, "CI": "1"})
     deadline = time.monotonic() + 60.0

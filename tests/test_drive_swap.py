@@ -46,7 +46,7 @@ def test_swap_is_the_reference_scenario_plus_drives(fmu_dir: Path) -> None:
 def test_drives_sit_between_controller_and_plant(fmu_dir: Path) -> None:
     swap = load_config(SWAP, fmu_dir=fmu_dir)
     conns = {(c.dst_inst, c.dst_var): (c.src_inst, c.src_var)
-             for c in check_system(swap.system)["connections"]}
+             for c in check_system(swap.system).connections}
     for force, drive in DRIVE_OF.items():
         assert conns[("plant", force)] == (drive, "F")
         assert conns[(drive, "F_ref")] == ("controller", force)

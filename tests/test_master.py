@@ -84,14 +84,14 @@ def test_order_of_the_real_crane_fmus(fmu_paths: dict[str, Path]) -> None:
                      FmuSpec("plant", fmu_paths["CranePlant"]),
                      FmuSpec("trajectory", fmu_paths["CraneTrajectory"])])
     info = check_system(s)
-    assert info["order"] == ["trajectory", "plant", "controller"]
+    assert info.order == ["trajectory", "plant", "controller"]
     # Every plant input comes from the controller; the load position is not fed back.
-    fed = {(c.dst_inst, c.dst_var): c.src_inst for c in info["connections"]}
+    fed = {(c.dst_inst, c.dst_var): c.src_inst for c in info.connections}
     for v in ("F_trolley", "F_bridge_right", "F_bridge_left", "v_hoist_ref"):
         assert fed[("plant", v)] == "controller"
     assert ("controller", "x_load") not in fed
     assert fed[("controller", "x_ref_d4")] == "trajectory"
-    assert info["unconnected"] == []
+    assert info.unconnected == []
 
 
 # -- connections -----------------------------------------------------------------------------
@@ -113,11 +113,11 @@ def test_explicit_connections_override_automatic_ones(fmu_paths) -> None:
                             ("drive_t.F", "plant.F_trolley")])
     info = check_system(s)
     fed = {(c.dst_inst, c.dst_var): (c.src_inst, c.src_var, c.explicit)
-           for c in info["connections"]}
+           for c in info.connections}
     assert fed[("plant", "F_trolley")] == ("drive_t", "F", True)
     assert fed[("drive_t", "F_ref")] == ("controller", "F_trolley", True)
     assert fed[("plant", "F_bridge_left")] == ("controller", "F_bridge_left", False)
-    assert info["order"].index("drive_t") < info["order"].index("plant")
+    assert info.order.index("drive_t") < info.order.index("plant")
 
 
 @pytest.mark.parametrize("conn, words", [

@@ -32,7 +32,7 @@ from cranefmu.cosim.config import tomllib
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIGS = sorted((REPO / "sim_configs").glob("*.toml"))
-CLI = [sys.executable, "-m", "cranefmu.cli"]
+CLI = [sys.executable, "-m", "cranefmu"]
 
 
 # -- a minimal TOML writer: everything as inline tables --------------------------------------

@@ -83,7 +83,7 @@ def test_archive_validates_against_the_ssp_schema(chain_ssp: Path) -> None:
 def test_ssd_describes_the_system(chain_ssp: Path, drive: Path) -> None:
     system = chain(drive)
     desc = read_ssp(chain_ssp)
-    mds = check_system(system)["mds"]
+    mds = check_system(system).mds
     for comp in desc.components:
         md_vars = {v.name: v for v in mds[comp.name].modelVariables}
         for name, (kind, typ, unit) in comp.connectors.items():

@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 
 from cranefmu import sweep as sw
+from cranefmu.cli import main as cli_main
+from cranefmu.sweep import mapping, runner
 
 # -- sweep files ----------------------------------------------------------------------------
 
@@ -142,7 +144,7 @@ def test_bad_sweep_files_are_refused_naming_the_key(tmp_path: Path, text: str,
 
 def test_bad_sweep_file_exits_2_from_the_command_line(tmp_path: Path, capsys) -> None:
     p = _write(tmp_path, "[sweep]\nbase = 'base.toml'\n[grid]\nrope_length = 3\n")
-    assert sw.main([str(p), "--out", str(tmp_path / "o")]) == 2
+    assert cli_main(["sweep", str(p), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "grid.rope_length" in err and "3" in err
 
@@ -199,12 +201,12 @@ def test_drive_lag_and_plain_parameters() -> None:
 def test_unknown_targets_are_refused() -> None:
     info = _info()
     with pytest.raises(sw.SweepFileError, match="grid.plnt.m_load.*unknown instance 'plnt'"):
-        sw._check_target(info, "grid.plnt.m_load", "plnt.m_load")
+        mapping._check_target(info, "grid.plnt.m_load", "plnt.m_load")
     with pytest.raises(sw.SweepFileError, match="has no parameter 'mass'"):
-        sw._check_target(info, "grid.plant.mass", "plant.mass")
+        mapping._check_target(info, "grid.plant.mass", "plant.mass")
     no_drive = sw.BaseInfo({"plant": "CranePlant"}, {"plant": {}}, {"plant": {}})
     with pytest.raises(sw.SweepFileError, match="needs a Drive FMU"):
-        sw._check_target(no_drive, "random.drive_lag", "drive_lag")
+        mapping._check_target(no_drive, "random.drive_lag", "drive_lag")
 
 
 # -- table ----------------------------------------------------------------------------------
@@ -349,7 +351,7 @@ def test_names_unknown_to_the_base_scenario_exit_2(tmp_path: Path, capsys,
                       (SMALL_SWEEP.replace('[random."d2.T_drive"]', "[random.drive_lag]")
                        .replace('"d1.F_max"', '"d2.T_drive"'), "sets d2.T_drive")):
         spec.path.write_text(text)
-        assert sw.main([str(spec.path), "--out", str(tmp_path / "o")]) == 2
+        assert cli_main(["sweep", str(spec.path), "--out", str(tmp_path / "o")]) == 2
         assert key in capsys.readouterr().err
 
 
@@ -357,7 +359,7 @@ def test_interrupted_variants_are_not_recorded_and_run_on_resume(
         tmp_path: Path, fmu_paths: dict[str, Path], monkeypatch: pytest.MonkeyPatch) -> None:
     spec = small_sweep(tmp_path, fmu_paths["Drive"])
     out = tmp_path / "out"
-    real = sw._run_scenario
+    real = runner._run_scenario
     calls: list[float] = []
 
     def interrupt_big_f_max(base: str, overrides: dict) -> dict:
@@ -366,11 +368,11 @@ def test_interrupted_variants_are_not_recorded_and_run_on_resume(
             raise KeyboardInterrupt
         return real(base, overrides)
 
-    monkeypatch.setattr(sw, "_run_scenario", interrupt_big_f_max)
+    monkeypatch.setattr(runner, "_run_scenario", interrupt_big_f_max)
     first = sw.run_sweep(spec, out, workers=1, progress=False)  # in this process
     assert len(calls) == 6
     assert sorted(first.records) == ["g0000", "g0001", "r0000", "r0001"]  # g0002/3 missing
-    monkeypatch.setattr(sw, "_run_scenario", real)
+    monkeypatch.setattr(runner, "_run_scenario", real)
     again = sw.run_sweep(spec, out, workers=2, resume=True, progress=False)
     assert sorted(again.ran) == ["g0002", "g0003"]
     check_small_sweep(again, in_workers=False)

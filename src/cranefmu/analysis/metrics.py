@@ -99,7 +99,7 @@ def compute_metrics(results: Results, settings: Any = None) -> dict[str, Any]:
 
     Args:
         results: Recorded results of a run.
-        settings: A :class:`cranefmu.config.Scenario`, its ``MetricSettings``, a mapping
+        settings: A :class:`cranefmu.cosim.config.Scenario`, its ``MetricSettings``, a mapping
             with ``settle_time`` (s), or None (``settle_time`` = 3 s).
 
     Returns:

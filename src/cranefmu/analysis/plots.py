@@ -58,7 +58,7 @@ def make_plots(results: Results, out_dir: Path | str, settle_time: float | None 
         results: Recorded results.
         out_dir: Folder for the PNG files.
         settle_time: s; when given, the metrics' steady window (end of the reference motion
-            plus ``settle_time``, see :mod:`cranefmu.metrics`) is shaded in the error plot.
+            plus ``settle_time``, see :mod:`cranefmu.analysis.metrics`) is shaded in the error plot.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

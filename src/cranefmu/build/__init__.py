@@ -28,7 +28,7 @@ Native wrapper (Linux)
     process cannot load it, and it reports our deliberate refusals as fmi2Discard/fmi2Fatal.
     When a C compiler and a shared libpython exist, the build compiles
     ``native/fmi2_wrapper.c`` into ``binaries/linux64/<id>.so`` and ships pythonfmu's binary
-    as ``<id>.pythonfmu.so`` next to it; see that file and :mod:`cranefmu.fmus.base` for
+    as ``<id>.pythonfmu.so`` next to it; see that file and :mod:`cranefmu.runtime.fmus.base` for
     the loading and the status mapping. Without a compiler the plain pythonfmu FMU is
     written and :func:`native_support` says what that means.
 """
@@ -235,7 +235,7 @@ def patch_model_description(xml: bytes, cls: Any, tag: str, native: bool) -> byt
 
     Args:
         xml: modelDescription.xml as pythonfmu wrote it.
-        cls: The FMU class (a :class:`cranefmu.fmus.base.CraneSlave` subclass).
+        cls: The FMU class (a :class:`cranefmu.runtime.fmus.base.CraneSlave` subclass).
         tag: Name of the bundled package.
         native: Whether the Linux binary is the native wrapper (noted in the description).
 

@@ -1,4 +1,5 @@
-"""Scenario configs: TOML files -> a master :class:`~cranefmu.master.System` plus metric settings.
+"""Scenario configs: TOML files -> a :class:`~cranefmu.cosim.scenario.Scenario` (a master
+:class:`~cranefmu.cosim.system.System` plus metric settings).
 
 Schema (every key is checked; unknown keys at any level are refused)::
 
@@ -28,12 +29,12 @@ Schema (every key is checked; unknown keys at any level are refused)::
     [metrics]                                      # optional
     settle_time = 3.0       # s after the end of the reference motion, >= 0
     [metrics.limits]        # optional acceptance bounds shown by `cranefmu run`
-    max_error_3d = 0.02     # m (any metric name of cranefmu.metrics)
+    max_error_3d = 0.02     # m (any metric name of cranefmu.analysis.metrics)
 
 Parameters are checked against each FMU's modelDescription.xml (the name exists and may be
 set before initialisation, the TOML type fits the FMI type) and, for cranefmu's own FMUs
 (author "cranefmu", model name known to :mod:`cranefmu.build`), against the model's
-:class:`~cranefmu.params.ParamSpec` range and by building the plain-Python model once, so
+:class:`~cranefmu.runtime.params.ParamSpec` range and by building the plain-Python model once, so
 cross-checks and the IDA-PBC design conditions are refused before anything runs.
 
 Overrides (:func:`load_config`): a mapping applied to the parsed file before checking:
@@ -51,13 +52,15 @@ import math
 import re
 import sys
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from ..runtime.errors import CraneError, ParameterError
 from ..runtime.fmus import FMU_MODULES, fmu_class
-from .master import FmuSpec, System, SystemDefinitionError, check_system, read_model_description
+from . import ssp
+from .checks import check_system, read_model_description
+from .scenario import MetricSettings, Scenario
+from .system import FmuSpec, System, SystemDefinitionError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -82,40 +85,8 @@ class ConfigError(CraneError, ValueError):
     def __init__(self, file: Path | str, key: str, message: str) -> None:
         self.file = str(file)
         self.key = key
-        where = f"{self.file}: {key}: " if key else f"{self.file}: "
+        where = (f"{self.file}: " if self.file else "") + (f"{key}: " if key else "")
         super().__init__(where + message)
-
-
-@dataclass
-class MetricSettings:
-    """Settings of :func:`cranefmu.metrics.compute_metrics`.
-
-    Attributes:
-        settle_time: s after the end of the reference motion before the steady window.
-        limits: Acceptance bounds by metric name (same unit as the metric).
-    """
-
-    settle_time: float = 3.0
-    limits: dict[str, float] = field(default_factory=dict)
-
-
-@dataclass
-class Scenario:
-    """A checked scenario.
-
-    Attributes:
-        path: The config file (None when built in code or from SSP).
-        system: What the master runs.
-        metrics: Metric settings.
-        description: Free text from the config.
-        models: Instance name -> model name (from modelDescription.xml).
-    """
-
-    path: Path | None
-    system: System
-    metrics: MetricSettings = field(default_factory=MetricSettings)
-    description: str = ""
-    models: dict[str, str] = field(default_factory=dict)
 
 
 # -- small typed readers ----------------------------------------------------------------------
@@ -126,12 +97,16 @@ def _type_name(v: Any) -> str:
             dict: "table"}.get(type(v), type(v).__name__)
 
 
-class _Checker:
-    def __init__(self, file: Path | str) -> None:
+class Checker:
+    """Typed readers of a parsed TOML tree: each returns the value or raises ``error`` naming
+    the file, the dotted key, the value and what is allowed (the sweep file reuses them)."""
+
+    def __init__(self, file: Path | str, error: type[ConfigError] | None = None) -> None:
         self.file = file
+        self.error = error or ConfigError
 
     def fail(self, key: str, msg: str) -> ConfigError:
-        return ConfigError(self.file, key, msg)
+        return self.error(self.file, key, msg)
 
     def table(self, key: str, v: Any) -> dict[str, Any]:
         if not isinstance(v, dict):
@@ -232,7 +207,7 @@ def _own_fmu_class(md: Any) -> Any | None:
     return fmu_class(md.modelName)
 
 
-def _check_own_parameters(chk: _Checker, inst: str, md: Any,
+def _check_own_parameters(chk: Checker, inst: str, md: Any,
                           params: Mapping[str, Any]) -> None:
     cls = _own_fmu_class(md)
     if cls is None:
@@ -260,7 +235,7 @@ def _check_own_parameters(chk: _Checker, inst: str, md: Any,
 # -- loading ----------------------------------------------------------------------------------
 
 
-def _check_platform(chk: _Checker, key: str, path: Path) -> None:
+def _check_platform(chk: Checker, key: str, path: Path) -> None:
     """Refuse an FMU without a binary for this machine (it could not be instantiated)."""
     import fmpy
 
@@ -292,7 +267,7 @@ def parse_config(tree: Mapping[str, Any], file: Path | str, *,
     Raises:
         ConfigError: Anything wrong; the message names the file and the key.
     """
-    chk = _Checker(file)
+    chk = Checker(file)
     base = Path(file).resolve().parent
     fdir = Path(fmu_dir).resolve() if fmu_dir is not None else None
     chk.table("", tree)
@@ -430,6 +405,41 @@ def parse_config(tree: Mapping[str, Any], file: Path | str, *,
                     description=description, models=models)
 
 
+def read_toml(path: Path, error: type[ConfigError] = ConfigError) -> dict[str, Any]:
+    """The parsed TOML file ``path``.
+
+    Raises:
+        ConfigError: (or ``error``) The file cannot be read or is not valid TOML.
+    """
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise error(path, "", f"cannot read the file: {exc.strerror}") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(path, "", f"not valid TOML: {exc}") from None
+
+
+def is_parameter_override(key: str) -> bool:
+    """True when the override ``key`` sets an FMU parameter (``"inst.param"``), False when it
+    sets another config value (a simulation key, ``fmu_dir`` or a dotted path into a
+    section; see :func:`apply_overrides`).
+
+    Raises:
+        ValueError: ``key`` is none of these.
+    """
+    parts = key.split(".") if isinstance(key, str) else []
+    if key == "fmu_dir" or (parts and parts[0] in _TOP_KEYS) or key in SIMULATION_KEYS:
+        return False
+    if len(parts) == 2 and all(parts):
+        return True
+    raise ValueError(
+        f"override {key!r}: expected 'instance.parameter', a simulation key "
+        f"({', '.join(SIMULATION_KEYS)}), fmu_dir or a dotted path starting with one of "
+        f"{', '.join(_TOP_KEYS)}")
+
+
 def load_config(path: Path | str, overrides: Mapping[str, Any] | None = None, *,
                 fmu_dir: Path | str | None = None) -> Scenario:
     """Read, override and check a TOML scenario config.
@@ -444,14 +454,7 @@ def load_config(path: Path | str, overrides: Mapping[str, Any] | None = None, *,
         ConfigError: Unreadable file, bad TOML, or any check failing.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ConfigError(path, "", f"cannot read the config: {exc.strerror}") from None
-    try:
-        tree = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(path, "", f"not valid TOML: {exc}") from None
+    tree = read_toml(path)
     if overrides:
         ov = dict(overrides)
         if "fmu_dir" in ov:
@@ -467,10 +470,9 @@ def load_scenario(path: Path | str, overrides: Mapping[str, Any] | None = None, 
                   fmu_dir: Path | str | None = None) -> Scenario:
     """A scenario from a ``.toml`` config or an ``.ssp`` archive (dispatch on the suffix).
 
-    SSP archives are read by :mod:`cranefmu.ssp` (``load_ssp_scenario``, or ``load_ssp``
-    returning a System). For them, overrides may set simulation keys (``"stop"``,
-    ``"simulation.algorithm"``, ...) and ``"inst.param"`` values; ``fmu_dir`` does not
-    apply (the archive carries its FMUs).
+    SSP archives are read by :func:`cranefmu.cosim.ssp.load_ssp_scenario`. For them,
+    overrides may set simulation keys (``"stop"``, ``"simulation.algorithm"``, ...) and
+    ``"inst.param"`` values; ``fmu_dir`` does not apply (the archive carries its FMUs).
     """
     path = Path(path)
     if path.suffix.lower() != ".ssp":
@@ -480,14 +482,7 @@ def load_scenario(path: Path | str, overrides: Mapping[str, Any] | None = None, 
     if not path.is_file():
         raise ConfigError(path, "", "the file does not exist")
     try:
-        from . import ssp
-    except ImportError as exc:
-        raise ConfigError(path, "", f"SSP support is not available: {exc}") from None
-    try:
-        if hasattr(ssp, "load_ssp_scenario"):
-            scenario = ssp.load_ssp_scenario(path)
-        else:
-            scenario = Scenario(path=path, system=ssp.load_ssp(path))
+        scenario = ssp.load_ssp_scenario(path)
     except CraneError as exc:
         raise ConfigError(path, "", str(exc)) from None
     system = scenario.system

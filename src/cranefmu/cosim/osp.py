@@ -41,7 +41,7 @@ def simulate_ssp_libcosim(ssp: Path | str, *, record: list[str] | None = None,
     """Run ``ssp`` in libcosim from its DefaultExperiment start to ``stop``.
 
     Args:
-        ssp: The ``.ssp`` archive (e.g. from :func:`cranefmu.ssp.export_ssp`).
+        ssp: The ``.ssp`` archive (e.g. from :func:`cranefmu.cosim.ssp.export_ssp`).
         record: ``"inst.var"`` Real variables to record; default every Real output connector
             of the SSD.
         step: Communication step in s; default the archive's (OSP annotation).

@@ -8,7 +8,7 @@ is a zip file holding::
     resources/<Model>.fmu      every FMU used (one copy per distinct FMU file)
     resources/<instance>.ssv   the parameter values of one component (ParameterSet)
 
-What :func:`export_ssp` writes for a master :class:`~cranefmu.master.System`:
+What :func:`export_ssp` writes for a master :class:`~cranefmu.cosim.master.System`:
 
 * one ``ssd:Component`` per FMU instance, ``source="resources/<Model>.fmu"``;
 * connectors: every output, every *connected* input and every parameter of the FMU, each
@@ -17,23 +17,22 @@ What :func:`export_ssp` writes for a master :class:`~cranefmu.master.System`:
   pairs every input connector with a connection and silently reuses the previous
   connection's source for an input that has none (see docs/using-the-fmus.md);
 * every connection the master resolves (automatic name-to-name ones and explicit ones,
-  :func:`cranefmu.master.resolve_connections`), so a tool without name matching gets the
+  :func:`cranefmu.cosim.master.resolve_connections`), so a tool without name matching gets the
   same wiring;
 * the instance's configured parameter values as ``resources/<instance>.ssv`` bound with an
   ``ssd:ParameterBinding``;
 * ``ssd:DefaultExperiment`` with start and stop time and the communication step as the
   Open Simulation Platform annotation (``osp:FixedStepAlgorithm baseStepSize``), which
-  libcosim reads, plus a ``org.cranefmu.master`` annotation with the master settings
+  libcosim reads, plus a ``org.cranefmu.cosim.master`` annotation with the master settings
   (algorithm, order, recorded variables, decimation) that :func:`load_ssp` restores.
 
-:func:`load_ssp` reads such an archive back into a :class:`~cranefmu.master.System`
+:func:`load_ssp` reads such an archive back into a :class:`~cranefmu.cosim.master.System`
 (``cranefmu run model.ssp``); it reads archives from other tools too, as long as they are
 flat (no nested systems) and use FMU components.
 """
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import math
 import tempfile
@@ -45,6 +44,9 @@ from xml.etree import ElementTree as ET
 
 from .. import __version__
 from ..runtime.errors import CraneError
+from .checks import check_system
+from .scenario import MetricSettings, Scenario
+from .system import FmuSpec, System
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -58,7 +60,7 @@ for _prefix, _uri in NS.items():
 
 #: Annotation types this module writes and reads.
 OSP_ANNOTATION = "com.opensimulationplatform"
-MASTER_ANNOTATION = "org.cranefmu.master"
+MASTER_ANNOTATION = "org.cranefmu.cosim.master"
 SSD_NAME = "SystemStructure.ssd"
 #: FMI types that can travel through a connection (the master's exchange types).
 _CONNECTOR_TYPES = ("Real", "Integer", "Boolean", "String")
@@ -123,7 +125,7 @@ def _unit_of(var: Any) -> str | None:
 # -- export ---------------------------------------------------------------------------------
 
 
-def _fmu_sources(system: Any) -> dict[str, str]:
+def _fmu_sources(system: System) -> dict[str, str]:
     """Instance name -> archive path of its FMU; one copy per distinct file content."""
     by_digest: dict[str, str] = {}
     used: set[str] = set()
@@ -178,7 +180,7 @@ def _connector(parent: ET.Element, var: Any, kind: str, units: set[str],
         con.set("description", var.description)
 
 
-def _parameter_set(name: str, spec: Any, variables: dict[str, Any]) -> bytes:
+def _parameter_set(name: str, spec: FmuSpec, variables: dict[str, Any]) -> bytes:
     root = ET.Element(_q("ssv", "ParameterSet"), version="1.0", name=name)
     params = ET.SubElement(root, _q("ssv", "Parameters"))
     for pname, value in spec.parameters.items():
@@ -193,15 +195,15 @@ def _parameter_set(name: str, spec: Any, variables: dict[str, Any]) -> bytes:
     return ET.tostring(root, encoding="utf-8", xml_declaration=True)
 
 
-def build_ssd(system: Any, *, name: str = "crane", sources: dict[str, str] | None = None,
-              metrics: Any = None) -> tuple[bytes, dict[str, bytes]]:
+def build_ssd(system: System, *, name: str = "crane", sources: dict[str, str] | None = None,
+              metrics: MetricSettings | None = None) -> tuple[bytes, dict[str, bytes]]:
     """The SystemStructure.ssd and the .ssv parameter sets of ``system``.
 
     Args:
-        system: A :class:`cranefmu.master.System` (checked with ``check_system``).
+        system: A :class:`cranefmu.cosim.master.System` (checked with ``check_system``).
         name: Name of the SSD and of its system.
         sources: Instance -> archive path of its FMU (default: ``resources/<stem>.fmu``).
-        metrics: A :class:`cranefmu.config.MetricSettings` (settle time in s, limits) to
+        metrics: A :class:`cranefmu.cosim.config.MetricSettings` (settle time in s, limits) to
             keep in the cranefmu annotation, or None.
 
     Returns:
@@ -211,11 +213,9 @@ def build_ssd(system: Any, *, name: str = "crane", sources: dict[str, str] | Non
         SystemDefinitionError: The system is inconsistent (from the master's checks).
         SspError: A value cannot be written to SSP.
     """
-    from .master import check_system
-
     chk = check_system(system)
-    mds = chk["mds"]
-    conns = chk["connections"]
+    mds = chk.mds
+    conns = chk.connections
     sources = sources or {s.name: f"resources/{Path(s.path).stem}.fmu" for s in system.fmus}
     connected_inputs = {(c.dst_inst, c.dst_var) for c in conns}
 
@@ -285,12 +285,12 @@ def build_ssd(system: Any, *, name: str = "crane", sources: dict[str, str] | Non
     return ET.tostring(root, encoding="utf-8", xml_declaration=True), ssv_files
 
 
-def export_ssp(system: Any, out: Path | str, *, name: str = "crane", metrics: Any = None
-               ) -> Path:
+def export_ssp(system: System, out: Path | str, *, name: str = "crane",
+               metrics: MetricSettings | None = None) -> Path:
     """Write ``system`` as an SSP 1.0 archive.
 
     Args:
-        system: A :class:`cranefmu.master.System`.
+        system: A :class:`cranefmu.cosim.master.System`.
         out: Path of the ``.ssp`` file to write (its folder is created).
         name: Name of the SSD and its system.
         metrics: Metric settings to keep in the archive (see :func:`build_ssd`).
@@ -359,7 +359,7 @@ class SspDescription:
         start: DefaultExperiment startTime in s (0 when absent).
         stop: DefaultExperiment stopTime in s, or None.
         step: Communication step in s from the OSP or cranefmu annotation, or None.
-        master: Settings of the ``org.cranefmu.master`` annotation (strings), if any.
+        master: Settings of the ``org.cranefmu.cosim.master`` annotation (strings), if any.
         settle_time: Metric settle time in s from that annotation, or None.
         limits: Metric acceptance limits from that annotation.
         units: Unit name -> base-unit exponents and factor/offset (strings).
@@ -546,13 +546,13 @@ def extract_fmus(path: Path | str, dest: Path | str | None = None) -> dict[str, 
     return out
 
 
-def load_ssp(path: Path | str, *, extract_to: Path | str | None = None) -> Any:
-    """An SSP archive as a master :class:`~cranefmu.master.System`.
+def load_ssp(path: Path | str, *, extract_to: Path | str | None = None) -> System:
+    """An SSP archive as a master :class:`~cranefmu.cosim.master.System`.
 
     The connections are the SSD's (``auto_connect`` off: an exported archive lists every
     resolved connection). Step, start and stop come from the DefaultExperiment and its OSP
     annotation; algorithm, order, recorded variables and decimation from the cranefmu
-    annotation when present (defaults of :class:`~cranefmu.master.System` otherwise).
+    annotation when present (defaults of :class:`~cranefmu.cosim.master.System` otherwise).
 
     Args:
         path: The ``.ssp`` file.
@@ -561,8 +561,6 @@ def load_ssp(path: Path | str, *, extract_to: Path | str | None = None) -> Any:
     Raises:
         SspError: The archive cannot be read or lacks a stop time.
     """
-    from .master import FmuSpec, System
-
     desc = read_ssp(path)
     fmus = extract_fmus(path, extract_to)
     if desc.stop is None:
@@ -593,61 +591,20 @@ def load_ssp(path: Path | str, *, extract_to: Path | str | None = None) -> Any:
     return System(**kwargs)
 
 
-def load_ssp_scenario(path: Path | str, *, extract_to: Path | str | None = None) -> Any:
-    """An SSP archive as a :class:`cranefmu.config.Scenario`: :func:`load_ssp` plus the
+def load_ssp_scenario(path: Path | str, *, extract_to: Path | str | None = None
+                      ) -> Scenario:
+    """An SSP archive as a :class:`cranefmu.cosim.config.Scenario`: :func:`load_ssp` plus the
     metric settings (settle time, limits) that ``export-ssp`` keeps in the archive.
 
     Raises:
         SspError: As :func:`load_ssp`.
     """
-    from .config import MetricSettings, Scenario
-
     desc = read_ssp(path)
     metrics = MetricSettings(limits=dict(desc.limits))
     if desc.settle_time is not None:
         metrics.settle_time = desc.settle_time
     return Scenario(path=Path(path), system=load_ssp(path, extract_to=extract_to),
                     metrics=metrics, description=f"SSP archive {Path(path).name}")
-
-
-# -- command line ---------------------------------------------------------------------------
-
-
-def _cmd_export_ssp(args: argparse.Namespace) -> int:
-    import sys
-
-    from ..cli import EXIT_CONFIG, EXIT_OK, _load
-
-    scenario = _load(args)  # the same config, --set, --stop and --fmu-dir as `cranefmu run`
-    try:
-        out = export_ssp(scenario.system, Path(args.out),
-                         name=args.name or Path(args.config).stem, metrics=scenario.metrics)
-    except SspError as exc:
-        print(f"cranefmu export-ssp: error: {exc}", file=sys.stderr)
-        return EXIT_CONFIG
-    print(f"wrote {out}")
-    return EXIT_OK
-
-
-def add_ssp_commands(subparsers: Any) -> None:
-    """Add ``export-ssp CONFIG OUT.ssp`` to the ``cranefmu`` sub-command parsers.
-
-    Args:
-        subparsers: The object ``ArgumentParser.add_subparsers()`` returned.
-    """
-    p = subparsers.add_parser(
-        "export-ssp", help="write a scenario as an SSP 1.0 archive (FMUs, connections, "
-        "parameter sets, default experiment) for other co-simulation tools")
-    p.add_argument("config", help="scenario config (.toml)")
-    p.add_argument("out", help="archive to write (.ssp)")
-    p.add_argument("--name", help="system name in the SSD (default: the config's file name)")
-    p.add_argument("--fmu-dir", default=None,
-                   help="take FMUs that the config expects in a folder named fmus/ from this "
-                        "folder instead")
-    p.add_argument("--set", action="append", metavar="KEY=VALUE",
-                   help="override a config value (as for 'cranefmu run'); repeatable")
-    p.add_argument("--stop", type=float, default=None, help="stop time, s")
-    p.set_defaults(func=_cmd_export_ssp)
 
 
 def fmpy_parameter_set(path: Path | str) -> Any:

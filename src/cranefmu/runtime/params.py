@@ -121,7 +121,7 @@ class VarSpec:
         start: Value before the first computation (inputs) or a placeholder (outputs).
         min: Lower end of the plausible range of an input (inclusive). A value outside
             ``[min, max]`` is a broken signal, not an operating point: the FMU binding
-            refuses it with :class:`~cranefmu.errors.InputError` (and the builder writes
+            refuses it with :class:`~cranefmu.runtime.errors.InputError` (and the builder writes
             the finite bounds into modelDescription.xml).
         max: Upper end of the plausible range (inclusive).
     """

@@ -7,11 +7,11 @@ Measured in one run, for a scenario config (default ``sim_configs/reference_xyz.
   bindings as the master calls them.
 * **master overhead**: ``(T_wall - T_fmu) / T_wall``, where ``T_fmu`` is the time spent inside
   every FMI call (instantiate ... free) and ``T_wall`` the wall time of
-  :func:`cranefmu.master.simulate_system`. The timing wrappers' own cost is measured against
+  :func:`cranefmu.cosim.master.simulate_system`. The timing wrappers' own cost is measured against
   an empty callable and removed from ``T_wall``.
 * **real-time factor** ``RTF = simulated time / wall time`` at each communication step asked
   for (default 1 ms and 5 ms), without timing wrappers.
-* **libcosimpy**: the same system run by libcosim (through :mod:`cranefmu.osp` when
+* **libcosimpy**: the same system run by libcosim (through :mod:`cranefmu.cosim.osp` when
   present), as ``wall_libcosim / wall_ours``.
 * **floor**: the same system and master loop over trivial pythonfmu FMUs with the same
   variables that do no work (built in a temporary folder), i.e. the cost of pythonfmu +
@@ -23,19 +23,18 @@ Measured in one run, for a scenario config (default ``sim_configs/reference_xyz.
 
 from __future__ import annotations
 
-import argparse
-import contextlib
 import math
 import os
 import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from ..cosim.master import FmuSpec, Slave, System, read_model_description, simulate_system
 from ..runtime.errors import CraneError
 
 DEFAULT_CONFIG = Path("sim_configs/reference_xyz.toml")
@@ -104,26 +103,22 @@ def wrapper_cost(n: int = 200_000) -> tuple[float, float]:
     return max(0.0, best[0]), best[1]
 
 
-@contextlib.contextmanager
-def timed_master(times: CallTimes) -> Iterator[None]:
-    """Within the block, every FMI call made by :mod:`cranefmu.master` is timed into ``times``.
+def timed_slave_factory(times: CallTimes) -> type[Slave]:
+    """A slave factory for :func:`~cranefmu.cosim.master.simulate_system` that times every
+    FMI call of the run into ``times``: doStep, get and set per step, and the set-up calls
+    (instantiate, parameters, initialisation, terminate/free) as ``"setup"``."""
 
-    The master's ``_Slave`` class is replaced by a subclass whose ctypes entry points are
-    wrapped; nothing in the master changes otherwise.
-    """
-    from ..cosim import master
-
-    base = master._Slave
-
-    class _TimedSlave(base):  # type: ignore[misc, valid-type]
-        def __init__(self, spec: Any, md: Any, unzipdir: str) -> None:
+    class TimedSlave(Slave):
+        def __init__(self, spec: FmuSpec, md: Any, unzipdir: str) -> None:
             super().__init__(spec, md, unzipdir)
             n = spec.name
-            self._do_step = _timed(self._do_step, times.slot(n, "doStep"))
-            self._get = {k: _timed(f, times.slot(n, "get")) for k, f in self._get.items()}
-            self._set = {k: _timed(f, times.slot(n, "set")) for k, f in self._set.items()}
+            self.do_step_call = _timed(self.do_step_call, times.slot(n, "doStep"))
+            self.get_calls = {k: _timed(f, times.slot(n, "get"))
+                              for k, f in self.get_calls.items()}
+            self.set_calls = {k: _timed(f, times.slot(n, "set"))
+                              for k, f in self.set_calls.items()}
 
-        def _setup(self, what: str, fn: Callable[..., Any], *args: Any) -> Any:
+        def _setup(self, fn: Callable[..., Any], *args: Any) -> Any:
             acc = times.slot(self.name, "setup")
             t0 = CLOCK()
             try:
@@ -133,25 +128,21 @@ def timed_master(times: CallTimes) -> Iterator[None]:
                 acc[1] += 1
 
         def instantiate(self, start: float, stop: float) -> None:
-            self._setup("instantiate", super().instantiate, start, stop)
+            self._setup(super().instantiate, start, stop)
 
         def set_parameters(self) -> None:
-            self._setup("parameters", super().set_parameters)
+            self._setup(super().set_parameters)
 
         def enter_init(self) -> None:
-            self._setup("enter_init", super().enter_init)
+            self._setup(super().enter_init)
 
         def exit_init(self) -> None:
-            self._setup("exit_init", super().exit_init)
+            self._setup(super().exit_init)
 
         def close(self) -> None:
-            self._setup("close", super().close)
+            self._setup(super().close)
 
-    master._Slave = _TimedSlave
-    try:
-        yield
-    finally:
-        master._Slave = base
+    return TimedSlave
 
 
 # -- systems ---------------------------------------------------------------------------------
@@ -162,12 +153,11 @@ BENCH_RECORD = ("x_load", "y_load", "z_load", "x_ref", "y_ref", "z_ref")
 
 
 def load_system(config: Path, step: float | None = None, stop: float | None = None,
-                fmu_dir: Path | None = None) -> Any:
-    """The master :class:`~cranefmu.master.System` of a scenario config, with optional step
-    (s), stop time (s) and FMU folder (``fmu_dir`` of :func:`cranefmu.config.load_config`),
+                fmu_dir: Path | None = None) -> System:
+    """The master :class:`~cranefmu.cosim.master.System` of a scenario config, with optional step
+    (s), stop time (s) and FMU folder (``fmu_dir`` of :func:`cranefmu.cosim.config.load_config`),
     recording only :data:`BENCH_RECORD` (where present)."""
     from ..cosim.config import load_config
-    from ..cosim.master import read_model_description
 
     system = load_config(config, fmu_dir=fmu_dir).system
     changes: dict[str, Any] = {}
@@ -227,14 +217,13 @@ class {cls}(Fmi2Slave):
 '''
 
 
-def trivial_system(system: Any, out_dir: Path) -> Any:
+def trivial_system(system: System, out_dir: Path) -> System:
     """``system`` with every FMU replaced by a trivial pythonfmu FMU of the same variables.
 
     Args:
         system: A master System.
         out_dir: Folder for the generated sources and FMUs.
     """
-    from fmpy import read_model_description
     out_dir.mkdir(parents=True, exist_ok=True)
     built: dict[str, Path] = {}
     fmus = []
@@ -271,20 +260,18 @@ def trivial_system(system: Any, out_dir: Path) -> Any:
 # -- measurements ----------------------------------------------------------------------------
 
 
-def run_plain(system: Any) -> tuple[float, float]:
-    """Wall time and CPU time (s) of one :func:`~cranefmu.master.simulate_system` run.
+def run_plain(system: System) -> tuple[float, float]:
+    """Wall time and CPU time (s) of one :func:`~cranefmu.cosim.master.simulate_system` run.
 
     The CPU time (this process, all threads) is what the run costs on an idle core; the
     machine's other load only inflates the wall time.
     """
-    from ..cosim.master import simulate_system
-
     c0, t0 = time.process_time(), time.perf_counter()
     simulate_system(system)
     return time.perf_counter() - t0, time.process_time() - c0
 
 
-def run_timed(system: Any) -> dict[str, Any]:
+def run_timed(system: System) -> dict[str, Any]:
     """One run with every FMI call timed (CPU time of this thread, :data:`CLOCK`).
 
     Returns:
@@ -292,14 +279,11 @@ def run_timed(system: Any) -> dict[str, Any]:
         ``wall`` (the run's CPU time) and ``fmu`` are corrected for the timing wrappers' own
         cost.
     """
-    from ..cosim.master import simulate_system
-
     times = CallTimes()
     cost, bias = wrapper_cost()
-    with timed_master(times):
-        t0 = CLOCK()
-        simulate_system(system)
-        wall = CLOCK() - t0
+    t0 = CLOCK()
+    simulate_system(system, slave_factory=timed_slave_factory(times))
+    wall = CLOCK() - t0
     wall_corr = wall - cost * times.calls()
     fmu = times.total() - bias * times.calls()
     steps = int(round((system.stop - system.start) / system.step))
@@ -312,10 +296,10 @@ def run_timed(system: Any) -> dict[str, Any]:
             "per_instance": per, "wrapper_cost": cost, "calls": times.calls()}
 
 
-def run_libcosim(system: Any) -> tuple[float, float]:
+def run_libcosim(system: System) -> tuple[float, float]:
     """Wall and CPU time (s) of the same system exported as SSP
-    (:func:`cranefmu.ssp.export_ssp`) and run by libcosim
-    (:func:`cranefmu.osp.simulate_ssp_libcosim`, Jacobi), loading included."""
+    (:func:`cranefmu.cosim.ssp.export_ssp`) and run by libcosim
+    (:func:`cranefmu.cosim.osp.simulate_ssp_libcosim`, Jacobi), loading included."""
     from ..cosim.osp import simulate_ssp_libcosim
     from ..cosim.ssp import export_ssp
 
@@ -360,13 +344,11 @@ def sweep_throughput(config: Path, stop: float, n_variants: int = 6,
     return out
 
 
-def profile_run(system: Any, top: int = 20) -> str:
+def profile_run(system: System, top: int = 20) -> str:
     """cProfile listing (by own time) of one run."""
     import cProfile
     import io
     import pstats
-
-    from ..cosim.master import simulate_system
 
     prof = cProfile.Profile()
     prof.enable()
@@ -468,52 +450,3 @@ def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bo
         say("\ncProfile of one run (by own time):")
         say(profile_run(sys0))
     return fig
-
-
-def _cmd_bench(args: argparse.Namespace) -> int:
-    try:
-        steps = [float(s) for s in args.steps.split(",")]
-        bench(Path(args.config), steps, args.stop, floor=not args.no_floor,
-              libcosim=not args.no_libcosim, sweep=not args.no_sweep, profile=args.profile,
-              fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None,
-              sweep_variants=args.sweep_variants, sweep_stop=args.sweep_stop)
-    except (CraneError, ValueError) as exc:
-        print(f"cranefmu bench: error: {exc}", file=sys.stderr)
-        return 2
-    return 0
-
-
-def add_bench_commands(subparsers: Any) -> None:
-    """Add ``cranefmu bench`` to the CLI's sub-command parsers."""
-    p = subparsers.add_parser("bench", help="print speed figures of the co-simulation",
-                              description=__doc__.split("\n\n")[0])
-    p.add_argument("--config", default=str(DEFAULT_CONFIG),
-                   help=f"scenario config (default: {DEFAULT_CONFIG})")
-    p.add_argument("--steps", default="0.001,0.005",
-                   help="communication steps in s, comma-separated (default: 0.001,0.005)")
-    p.add_argument("--stop", type=float, default=None,
-                   help="shorter stop time in s for a quick run (default: the config's)")
-    p.add_argument("--fmu-dir", default=None,
-                   help="take the FMUs the config expects in fmus/ from this folder")
-    p.add_argument("--no-floor", action="store_true", help="skip the trivial-FMU floor")
-    p.add_argument("--no-libcosim", action="store_true", help="skip libcosimpy")
-    p.add_argument("--no-sweep", action="store_true", help="skip the sweep throughput")
-    p.add_argument("--sweep-variants", type=int, default=12,
-                   help="variants of the throughput sweep (default: 12)")
-    p.add_argument("--sweep-stop", type=float, default=16.0,
-                   help="simulated time of each throughput-sweep variant, s (default: 16)")
-    p.add_argument("--profile", action="store_true", help="print a cProfile listing")
-    p.set_defaults(func=_cmd_bench)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m cranefmu.bench`` (same as ``cranefmu bench``)."""
-    parser = argparse.ArgumentParser(prog="cranefmu")
-    add_bench_commands(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(["bench", *(argv if argv is not None else sys.argv[1:])])
-    return int(args.func(args))
-
-
-if __name__ == "__main__":
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    sys.exit(main())

@@ -1,6 +1,6 @@
 """CraneController.fmu: the gain-scheduled IDA-PBC controller.
 
-A thin wrapper of :class:`cranefmu.control.controller.CraneController`.
+A thin wrapper of :class:`cranefmu.runtime.control.controller.CraneController`.
 """
 
 from __future__ import annotations

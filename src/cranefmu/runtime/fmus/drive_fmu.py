@@ -1,4 +1,4 @@
-"""Drive.fmu: a stand-in for a vendor drive model (see :mod:`cranefmu.drive`)."""
+"""Drive.fmu: a stand-in for a vendor drive model (see :mod:`cranefmu.runtime.drive`)."""
 
 from __future__ import annotations
 

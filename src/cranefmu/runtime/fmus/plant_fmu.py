@@ -1,4 +1,4 @@
-"""CranePlant.fmu: the overhead crane plant (see :mod:`cranefmu.plant`)."""
+"""CranePlant.fmu: the overhead crane plant (see :mod:`cranefmu.runtime.plant`)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""CraneTrajectory.fmu: the load reference from a waypoint path (see :mod:`cranefmu.trajectory`)."""
+"""CraneTrajectory.fmu: the load reference from waypoints (:mod:`cranefmu.runtime.trajectory`)."""
 
 from __future__ import annotations
 

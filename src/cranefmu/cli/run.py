@@ -1,7 +1,4 @@
-"""The ``cranefmu`` command line.
-
-Exit codes: 0 ok, 1 simulation failure, 2 bad config or usage, 130 interrupted (Ctrl-C).
-"""
+"""``cranefmu run``, ``cranefmu check`` and ``cranefmu plot``: one scenario."""
 
 from __future__ import annotations
 
@@ -12,44 +9,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
-EXIT_OK, EXIT_SIM_FAILED, EXIT_CONFIG, EXIT_INTERRUPTED = 0, 1, 2, 130
-
-
-def _cmd_build(args: argparse.Namespace) -> int:
-    from .build import build_all
-
-    for path in build_all(Path(args.out), args.only or None):
-        print(f"built {path}")
-    return EXIT_OK
-
-
-def _parse_sets(items: list[str] | None) -> dict[str, Any]:
-    """``--set key=value`` entries; values are read as TOML values, else as strings."""
-    from .cosim.config import tomllib
-
-    out: dict[str, Any] = {}
-    for item in items or []:
-        key, sep, raw = item.partition("=")
-        if not sep or not key.strip():
-            raise ValueError(f"--set {item!r}: expected key=value (e.g. plant.m_load=500)")
-        try:
-            value = tomllib.loads(f"v = {raw}")["v"]
-        except tomllib.TOMLDecodeError:
-            value = raw
-        out[key.strip()] = value
-    return out
-
-
-def _load(args: argparse.Namespace) -> Any:
-    from .cosim.config import ConfigError, load_scenario
-
-    try:
-        overrides = _parse_sets(getattr(args, "set", None))
-    except ValueError as exc:
-        raise ConfigError(args.config, "--set", str(exc)) from None
-    if getattr(args, "stop", None) is not None:
-        overrides["stop"] = args.stop
-    return load_scenario(Path(args.config), overrides or None, fmu_dir=args.fmu_dir)
+from ..analysis.metrics import check_limits, compute_metrics
+from ..cosim.master import CoSimulationError, check_system, simulate_system
+from ..cosim.results import Results
+from ..exitcodes import EXIT_CONFIG, EXIT_INTERRUPTED, EXIT_OK, EXIT_SIM_FAILED
+from .options import add_scenario_options, load_scenario_args
 
 
 def _fmt(v: Any) -> str:
@@ -69,8 +33,6 @@ _SUMMARY = (("max_error_3d", "max 3-D load error", 1e3, "mm"),
 
 def summary_table(metrics: dict[str, Any], limits: dict[str, float] | None = None) -> str:
     """A short human-readable table of the main metrics (and limits when given)."""
-    from .analysis.metrics import check_limits
-
     checks = {n: (lim, ok) for n, _v, lim, ok in check_limits(metrics, limits or {})}
     rows: list[tuple[str, float, str, str]] = []
     for key, label, scale, unit in _SUMMARY:
@@ -98,11 +60,9 @@ def _write_metrics(path: Path, metrics: dict[str, Any]) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .analysis.metrics import check_limits, compute_metrics
-    from .analysis.plots import make_plots
-    from .cosim.master import CoSimulationError, simulate_system
+    from ..analysis.plots import make_plots  # matplotlib: only for the commands that plot
 
-    scenario = _load(args)
+    scenario = load_scenario_args(args)
     out = Path(args.out) if args.out else Path("results") / Path(args.config).stem
     try:
         results = simulate_system(scenario.system, out_dir=out, progress=True)
@@ -136,27 +96,24 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    from .cosim.master import check_system
-
-    scenario = _load(args)
+    scenario = load_scenario_args(args)
     info = check_system(scenario.system)
     s = scenario.system
     print(f"{args.config}: ok")
     for f in s.fmus:
-        print(f"  {f.name:<14} {info['mds'][f.name].modelName:<18} {f.path}"
+        print(f"  {f.name:<14} {info.mds[f.name].modelName:<18} {f.path}"
               f"{'  (' + str(len(f.parameters)) + ' values set)' if f.parameters else ''}")
-    print(f"  {len(info['connections'])} connections "
-          f"({sum(c.explicit for c in info['connections'])} explicit); "
-          f"{len(info['unconnected'])} inputs keep their start values"
-          + (f": {', '.join(info['unconnected'])}" if info["unconnected"] else ""))
-    print(f"  {s.algorithm}, order {' -> '.join(info['order'])}, step {s.step:g} s, "
-          f"{s.start:g} … {s.stop:g} s, recording {len(info['record'])} variables")
+    print(f"  {len(info.connections)} connections "
+          f"({sum(c.explicit for c in info.connections)} explicit); "
+          f"{len(info.unconnected)} inputs keep their start values"
+          + (f": {', '.join(info.unconnected)}" if info.unconnected else ""))
+    print(f"  {s.algorithm}, order {' -> '.join(info.order)}, step {s.step:g} s, "
+          f"{s.start:g} … {s.stop:g} s, recording {len(info.record)} variables")
     return EXIT_OK
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from .analysis.plots import make_plots
-    from .cosim.results import Results
+    from ..analysis.plots import make_plots
 
     d = Path(args.dir)
     npz = d / "results.npz"
@@ -173,66 +130,16 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def make_parser() -> argparse.ArgumentParser:
-    """The argument parser of every sub-command."""
-    parser = argparse.ArgumentParser(prog="cranefmu", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("build", help="build the FMUs into fmus/")
-    p.add_argument("--out", default="fmus", help="output folder (default: fmus)")
-    p.add_argument("--only", nargs="*", help="build only these models (e.g. CranePlant)")
-    p.set_defaults(func=_cmd_build)
-
-    def scenario_args(p: argparse.ArgumentParser) -> None:
-        p.add_argument("config", help="scenario config (.toml) or SSP archive (.ssp)")
-        p.add_argument("--fmu-dir", default=None,
-                       help="take FMUs that the config expects in a folder named fmus/ "
-                            "from this folder instead")
-        p.add_argument("--set", action="append", metavar="KEY=VALUE",
-                       help="override a config value: inst.param=value, stop=2.0, "
-                            "simulation.algorithm='jacobi' (TOML values); repeatable")
-        p.add_argument("--stop", type=float, default=None, help="stop time, s")
-
+def add_run_commands(sub: Any) -> None:
+    """Add ``run``, ``check`` and ``plot`` to the sub-command parsers ``sub``."""
     p = sub.add_parser("run", help="run a scenario: results, metrics and plots")
-    scenario_args(p)
+    add_scenario_options(p)
     p.add_argument("--out", default=None, help="output folder (default: results/<config stem>)")
     p.add_argument("--no-plots", action="store_true", help="skip the plots")
     p.set_defaults(func=_cmd_run)
     p = sub.add_parser("check", help="check a scenario config and its FMUs; run nothing")
-    scenario_args(p)
+    add_scenario_options(p)
     p.set_defaults(func=_cmd_check)
     p = sub.add_parser("plot", help="redraw the plots of a results folder")
     p.add_argument("dir", help="folder written by `cranefmu run`")
     p.set_defaults(func=_cmd_plot)
-    try:  # SSP export lives in its own module (optional)
-        from .cosim.ssp import add_ssp_commands
-    except ImportError:
-        pass
-    else:
-        add_ssp_commands(sub)
-    from .sweep import add_sweep_commands
-    from .tools.bench import add_bench_commands
-
-    add_sweep_commands(sub)  # cranefmu sweep SWEEP.toml ...
-    add_bench_commands(sub)  # cranefmu bench ...
-    return parser
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``cranefmu`` console script; returns the exit code."""
-    from .cosim.config import ConfigError
-    from .cosim.master import SystemDefinitionError
-
-    args = make_parser().parse_args(argv)
-    try:
-        return int(args.func(args))
-    except (ConfigError, SystemDefinitionError) as exc:
-        print(f"cranefmu {args.command}: error: {exc}", file=sys.stderr)
-        return EXIT_CONFIG
-    except KeyboardInterrupt:
-        print(f"cranefmu {args.command}: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
-
-
-if __name__ == "__main__":
-    sys.exit(main())

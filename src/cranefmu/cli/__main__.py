@@ -1,0 +1,7 @@
+"""``python -m cranefmu.cli``: the same as ``python -m cranefmu``."""
+
+import sys
+
+from . import main
+
+sys.exit(main())

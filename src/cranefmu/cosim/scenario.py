@@ -1,0 +1,44 @@
+"""A scenario: the system the master runs plus the settings of its evaluation.
+
+Read from a TOML config by :mod:`cranefmu.cosim.config` or from an SSP archive by
+:mod:`cranefmu.cosim.ssp`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .system import System
+
+
+@dataclass
+class MetricSettings:
+    """Settings of :func:`cranefmu.analysis.metrics.compute_metrics`.
+
+    Attributes:
+        settle_time: s after the end of the reference motion before the steady window.
+        limits: Acceptance bounds by metric name (same unit as the metric).
+    """
+
+    settle_time: float = 3.0
+    limits: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class Scenario:
+    """A checked scenario.
+
+    Attributes:
+        path: The config file (None when built in code or from SSP).
+        system: What the master runs.
+        metrics: Metric settings.
+        description: Free text from the config.
+        models: Instance name -> model name (from modelDescription.xml).
+    """
+
+    path: Path | None
+    system: System
+    metrics: MetricSettings = field(default_factory=MetricSettings)
+    description: str = ""
+    models: dict[str, str] = field(default_factory=dict)
