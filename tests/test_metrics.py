@@ -7,8 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from cranefmu.analysis.metrics import METRIC_NAMES, check_limits, compute_metrics, motion_end_time
+from cranefmu.analysis.metrics import check_limits, compute_metrics, motion_end_time
 from cranefmu.cosim.results import Results
+from cranefmu.cosim.scenario import METRIC_NAMES
 
 T = np.round(np.arange(0.0, 10.0 + 1e-9, 0.01), 10)
 

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from cranefmu import sweep as sw
+from cranefmu.build import ENTRY_PRELUDE
 from cranefmu.cli import main as cli_main
 from cranefmu.sweep import mapping, runner
 
@@ -379,11 +380,7 @@ def test_interrupted_variants_are_not_recorded_and_run_on_resume(
 
 
 CRASHER = '''"""Test FMU: y = t; its do_step ends the whole process when parameter crash > 0.5."""
-import ctypes as _ctypes
-import os
-
-# Same pythonfmu 0.7.0 reference-count compensation as cranefmu.build's entry modules.
-_ctypes.pythonapi.Py_IncRef(_ctypes.py_object(globals()))
+''' + ENTRY_PRELUDE + '''import os  # noqa: E402
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real  # noqa: E402
 

@@ -33,25 +33,28 @@ from typing import Any
 import numpy as np
 
 from ..cosim.results import Results
-
-#: Scalar metrics that may carry acceptance limits (``[metrics.limits]``).
-METRIC_NAMES: tuple[str, ...] = (
-    "max_error_3d", "rms_error_3d", "max_error_x", "max_error_y", "max_error_z",
-    "steady_state_error", "residual_sway_deg", "max_skew", "wall_time_s", "real_time_factor",
+from ..cosim.scenario import (
+    DEFAULT_SETTLE_TIME,
+    LOWER_BOUNDS,
+    MetricSettings,
+    Scenario,
 )
-#: Metrics whose limit is a lower bound (all others are upper bounds).
-LOWER_BOUNDS: frozenset[str] = frozenset({"real_time_factor"})
+
 FORCE_OUTPUTS: tuple[str, ...] = ("F_trolley", "F_bridge_right", "F_bridge_left")
-DEFAULT_SETTLE_TIME = 3.0
 
 
-def _settle_time(settings: Any) -> float:
+#: What :func:`compute_metrics` takes as its settings.
+Settings = Scenario | MetricSettings | Mapping[str, Any] | None
+
+
+def _settle_time(settings: Settings) -> float:
     if settings is None:
         return DEFAULT_SETTLE_TIME
-    m = getattr(settings, "metrics", settings)  # a Scenario or its MetricSettings
-    if isinstance(m, Mapping):
-        return float(m.get("settle_time", DEFAULT_SETTLE_TIME))
-    return float(getattr(m, "settle_time", DEFAULT_SETTLE_TIME))
+    if isinstance(settings, Scenario):
+        settings = settings.metrics
+    if isinstance(settings, MetricSettings):
+        return float(settings.settle_time)
+    return float(settings.get("settle_time", DEFAULT_SETTLE_TIME))
 
 
 def _col(results: Results, var: str) -> np.ndarray | None:
@@ -94,12 +97,12 @@ def motion_end_time(results: Results) -> float | None:
     return float(t[idx[-1]]) if len(idx) else float(t[0])
 
 
-def compute_metrics(results: Results, settings: Any = None) -> dict[str, Any]:
+def compute_metrics(results: Results, settings: Settings = None) -> dict[str, Any]:
     """Metrics of ``results`` (module docstring).
 
     Args:
         results: Recorded results of a run.
-        settings: A :class:`cranefmu.cosim.config.Scenario`, its ``MetricSettings``, a mapping
+        settings: A :class:`cranefmu.cosim.scenario.Scenario`, its ``MetricSettings``, a mapping
             with ``settle_time`` (s), or None (``settle_time`` = 3 s).
 
     Returns:

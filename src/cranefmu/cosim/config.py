@@ -59,7 +59,7 @@ from ..runtime.errors import CraneError, ParameterError
 from ..runtime.fmus import FMU_MODULES, fmu_class
 from . import ssp
 from .checks import check_system, read_model_description
-from .scenario import MetricSettings, Scenario
+from .scenario import METRIC_NAMES, MetricSettings, Scenario
 from .system import FmuSpec, System, SystemDefinitionError
 
 if sys.version_info >= (3, 11):
@@ -381,8 +381,6 @@ def parse_config(tree: Mapping[str, Any], file: Path | str, *,
     chk.keys("metrics", met, ("settle_time", "limits"))
     settle = chk.number("metrics.settle_time", met.get("settle_time", 3.0), 0.0, 1e6, unit="s")
     limits_tbl = chk.table("metrics.limits", met.get("limits", {}))
-    from ..analysis.metrics import METRIC_NAMES
-
     limits: dict[str, float] = {}
     for name, value in limits_tbl.items():
         if name not in METRIC_NAMES:

@@ -11,6 +11,16 @@ from pathlib import Path
 
 from .system import System
 
+#: Scalar metrics that may carry acceptance limits (``[metrics.limits]``; computed by
+#: :func:`cranefmu.analysis.metrics.compute_metrics`).
+METRIC_NAMES: tuple[str, ...] = (
+    "max_error_3d", "rms_error_3d", "max_error_x", "max_error_y", "max_error_z",
+    "steady_state_error", "residual_sway_deg", "max_skew", "wall_time_s", "real_time_factor",
+)
+#: Metrics whose limit is a lower bound (all others are upper bounds).
+LOWER_BOUNDS: frozenset[str] = frozenset({"real_time_factor"})
+#: Default settle time, s after the end of the reference motion.
+DEFAULT_SETTLE_TIME = 3.0
 
 @dataclass
 class MetricSettings:
@@ -21,7 +31,7 @@ class MetricSettings:
         limits: Acceptance bounds by metric name (same unit as the metric).
     """
 
-    settle_time: float = 3.0
+    settle_time: float = DEFAULT_SETTLE_TIME
     limits: dict[str, float] = field(default_factory=dict)
 
 

@@ -34,6 +34,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from ..build.bundle import ENTRY_PRELUDE
 from ..cosim.master import FmuSpec, Slave, System, read_model_description, simulate_system
 from ..runtime.errors import CraneError
 
@@ -175,11 +176,7 @@ def load_system(config: Path, step: float | None = None, stop: float | None = No
 
 
 _TRIVIAL_TEMPLATE = '''"""Trivial stand-in for {model}: same variables, no work (bench floor)."""
-import ctypes as _ctypes
-
-# Same pythonfmu 0.7.0 reference-count compensation as cranefmu.build's entry modules.
-_ctypes.pythonapi.Py_IncRef(_ctypes.py_object(globals()))
-
+''' + ENTRY_PRELUDE + '''
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String  # noqa: E402
 from pythonfmu.enums import Fmi2Initial  # noqa: E402
 

@@ -1,0 +1,112 @@
+"""The bundled package: which files go into every FMU, under which name, and the entry module.
+
+Each FMU carries a copy of :data:`RUNTIME_DIR` (the FMU runtime, bundled whole) under a
+build-specific name, ``cranefmu_<version>_<hash>``, where the hash covers every bundled
+source file and the pythonfmu version. pythonfmu FMUs run in the importing process's
+Python and share ``sys.modules``; with a unique name, an FMU built from one version of
+cranefmu never runs another version's code, while FMUs built from the same sources share
+one copy. The first FMU loaded in a process provides the package for all FMUs with that
+tag, so every FMU of one build bundles the same file set.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+from .. import __version__
+from ..runtime.fmus import FMU_MODULES
+from ..runtime.fmus.base import PYTHONFMU_VERSION
+
+#: The FMU runtime: bundled whole into every FMU (and nothing else is).
+RUNTIME_DIR = Path(__file__).resolve().parent.parent / "runtime"
+
+#: First lines of every pythonfmu entry module written by cranefmu (the FMUs' and the test
+#: and benchmark stand-ins): pythonfmu 0.7.0's binary executes the entry file once per
+#: fmi2Instantiate with the module's dict as globals and then releases one reference to
+#: that dict that it never owned; without this compensating reference a second instance
+#: in the same process (or a later garbage collection) crashes the host.
+ENTRY_PRELUDE = '''import ctypes as _ctypes
+
+# pythonfmu 0.7.0's binary executes this file once per fmi2Instantiate with this
+# module's dict as globals and then releases one reference to that dict that it
+# never owned; without this compensating reference a second instance in the
+# same process (or a later garbage collection) crashes the host.
+_ctypes.pythonapi.Py_IncRef(_ctypes.py_object(globals()))
+'''
+
+
+def bundled_files() -> list[Path]:
+    """Source files copied into every FMU: every module of :data:`RUNTIME_DIR`."""
+    return [p for p in sorted(RUNTIME_DIR.rglob("*.py"))
+            if "__pycache__" not in p.relative_to(RUNTIME_DIR).parts]
+
+
+def package_tag() -> str:
+    """Name under which this version of the package is bundled, e.g. ``cranefmu_0_1_0_ab12cd34``.
+
+    The hash covers the relative path and content of every bundled file and the pythonfmu
+    version, so any change to code that runs inside an FMU gives a new name.
+    """
+    h = hashlib.sha256(f"pythonfmu {PYTHONFMU_VERSION}\n".encode())
+    for p in bundled_files():
+        h.update(p.relative_to(RUNTIME_DIR).as_posix().encode() + b"\0")
+        h.update(p.read_bytes() + b"\0")
+    return f"cranefmu_{__version__.replace('.', '_')}_{h.hexdigest()[:8]}"
+
+
+def available_fmus() -> list[str]:
+    """Model names whose FMU class module exists in this checkout."""
+    return [n for n, m in FMU_MODULES.items() if (RUNTIME_DIR / "fmus" / f"{m}.py").exists()]
+
+
+
+def check_pythonfmu() -> None:
+    """Refuse to build with another pythonfmu than :data:`PYTHONFMU_VERSION`.
+
+    Raises:
+        RuntimeError: The installed pythonfmu is another version.
+    """
+    import pythonfmu
+
+    if pythonfmu.__version__ != PYTHONFMU_VERSION:
+        raise RuntimeError(
+            f"pythonfmu {pythonfmu.__version__} is installed; cranefmu FMUs are built with "
+            f"pythonfmu {PYTHONFMU_VERSION} (all pythonfmu FMUs in one process share one "
+            "pythonfmu package, and the C binary and the package must match)"
+        )
+
+
+def entry_script(name: str, tag: str, script: str) -> str:
+    """Source of the entry module ``script`` of FMU ``name`` bundling package ``tag``."""
+    return f'''"""FMU entry module: {name} from {tag}."""
+{ENTRY_PRELUDE}
+
+def _use_own_copy(tag, entry):
+    """Put this FMU's copy first on the path of every imported package of the bundle.
+
+    All FMUs built from the same sources share the package; the first one loaded provides
+    it, and a host may delete that FMU's extracted folder when done with it (fmpy's
+    simulate_fmu does). pythonfmu has just put this FMU's resources folder on sys.path.
+    """
+    import os
+    import sys
+
+    for base in sys.path:
+        root = os.path.join(base, tag)
+        if os.path.isfile(os.path.join(base, entry)) and os.path.isdir(root):
+            break
+    else:
+        return
+    for mod_name, mod in list(sys.modules.items()):
+        path = getattr(mod, "__path__", None)
+        if (mod_name == tag or mod_name.startswith(tag + ".")) and isinstance(path, list):
+            sub = os.path.join(root, *mod_name.split(".")[1:])
+            if sub in path:
+                path.remove(sub)
+            path.insert(0, sub)
+
+
+_use_own_copy("{tag}", "{script}")
+from {tag}.fmus.{FMU_MODULES[name]} import {name}  # noqa: F401,E402
+'''

@@ -1,0 +1,122 @@
+"""Completing pythonfmu's modelDescription.xml from the FMU class's own tables.
+
+pythonfmu writes no units, no ``InitialUnknowns`` and no output dependencies, so
+``fmpy validate`` fails. :func:`patch_model_description` rewrites it from the FMU class's
+ParamSpec/VarSpec tables: a unit (and the finite range) on every Real, ``UnitDefinitions``
+with SI base-unit exponents (:func:`~cranefmu.build.units.parse_unit`), a complete
+``ModelStructure`` (outputs are computed in ``do_step``, so they depend on no input
+directly: ``dependencies=""``), a ``DefaultExperiment``, and only capabilities that work
+(FMU state get/set and serialisation are tested in tests/test_fmu_state.py).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import xml.etree.ElementTree as ET
+
+from .. import __version__
+from ..runtime.fmus.base import PYTHONFMU_VERSION, CraneSlave
+from .units import Dimension, parse_unit
+
+
+def _fmt(value: float) -> str:
+    return repr(float(value))
+
+
+def patch_model_description(xml: bytes, cls: type[CraneSlave], tag: str, native: bool
+                            ) -> bytes:
+    """Complete pythonfmu's modelDescription.xml (see the module docstring).
+
+    Args:
+        xml: modelDescription.xml as pythonfmu wrote it.
+        cls: The FMU class (a :class:`cranefmu.runtime.fmus.base.CraneSlave` subclass).
+        tag: Name of the bundled package.
+        native: Whether the Linux binary is the native wrapper (noted in the description).
+
+    Returns:
+        The new modelDescription.xml.
+
+    Raises:
+        ValueError: A Real variable without a unit in the class's tables, or a bad unit.
+    """
+    root = ET.fromstring(xml)
+    specs = cls.variable_specs()
+    root.set("generationTool", f"cranefmu {__version__} (bundle {tag}, PythonFMU "
+                               f"{PYTHONFMU_VERSION}{', native wrapper' if native else ''})")
+    desc = re.sub(r" \[cranefmu [^\]]*\]$", "", root.get("description") or cls.__name__)
+    root.set("description", f"{desc} [cranefmu {__version__}, {tag}]")
+
+    cs = root.find("CoSimulation")
+    assert cs is not None
+    for key, value in {
+        "needsExecutionTool": "false",
+        "canHandleVariableCommunicationStepSize": "true",
+        "canInterpolateInputs": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false",
+        "canNotUseMemoryManagementFunctions": "true",
+        "canGetAndSetFMUstate": "true",
+        "canSerializeFMUstate": "true",
+        "providesDirectionalDerivative": "false",
+    }.items():
+        cs.set(key, value)
+
+    mv = root.find("ModelVariables")
+    assert mv is not None
+    units: dict[str, Dimension] = {}
+    outputs: list[int] = []
+    for index, sv in enumerate(mv.findall("ScalarVariable"), start=1):
+        name = sv.get("name", "")
+        if sv.get("causality") == "output":
+            outputs.append(index)
+        real = sv.find("Real")
+        if real is None:
+            continue
+        spec = specs.get(name)
+        if spec is None or not getattr(spec, "unit", ""):
+            raise ValueError(f"{cls.__name__}: Real variable '{name}' has no unit in the "
+                             "class's PARAMS/INPUTS/OUTPUTS tables (variable_specs)")
+        try:
+            units[spec.unit] = parse_unit(spec.unit)
+        except ValueError as exc:
+            raise ValueError(f"{cls.__name__}: variable '{name}': {exc}") from None
+        real.set("unit", spec.unit)
+        lo, hi = getattr(spec, "min", -math.inf), getattr(spec, "max", math.inf)
+        if math.isfinite(lo):
+            real.set("min", _fmt(lo))
+        if math.isfinite(hi):
+            real.set("max", _fmt(hi))
+        if sv.get("causality") == "output":
+            sv.set("initial", "calculated")
+            real.attrib.pop("start", None)
+
+    # Schema order: CoSimulation, UnitDefinitions, TypeDefinitions, LogCategories,
+    # DefaultExperiment, VendorAnnotations, ModelVariables, ModelStructure.
+    for old in root.findall("UnitDefinitions") + root.findall("DefaultExperiment"):
+        root.remove(old)
+    ud = ET.Element("UnitDefinitions")
+    for uname in sorted(units):
+        u = ET.SubElement(ud, "Unit", {"name": uname})
+        ET.SubElement(u, "BaseUnit", units[uname].base_unit_attrib())
+    root.insert(list(root).index(cs) + 1, ud)
+    de = ET.Element("DefaultExperiment", {"startTime": "0.0",
+                                          "stopTime": _fmt(cls.DEFAULT_STOP),
+                                          "stepSize": _fmt(cls.DEFAULT_STEP)})
+    root.insert(list(root).index(mv), de)
+
+    old_ms = root.find("ModelStructure")
+    if old_ms is not None:
+        root.remove(old_ms)
+    ms = ET.SubElement(root, "ModelStructure")
+    if outputs:
+        out_el = ET.SubElement(ms, "Outputs")
+        for index in outputs:
+            # Outputs change only in doStep: no direct feed-through from any input.
+            ET.SubElement(out_el, "Unknown", {"index": str(index), "dependencies": ""})
+        init_el = ET.SubElement(ms, "InitialUnknowns")
+        for index in outputs:
+            # No dependencies attribute: in initialisation mode an output may depend on
+            # every parameter and input (the controller's initial command does).
+            ET.SubElement(init_el, "Unknown", {"index": str(index)})
+    ET.indent(root, space="  ")
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
