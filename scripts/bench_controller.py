@@ -43,34 +43,22 @@ from cranefmu.runtime.control.controller import (
 from cranefmu.runtime.control.feedforward import state_transformation
 from cranefmu.runtime.plant import CranePlantModel
 from cranefmu.runtime.trajectory import REFERENCE_PATH, TRAJECTORY_OUTPUTS, Trajectory
+from cranefmu.tools.closed_loop import ClosedLoop
 
 H = 1e-3
 PLANT = {"x_bridge0": 4.0, "y_trolley0": -2.0, "l_rope0": 3.5, "m_load": 2100.0,
          "friction_scale": 1.3, "friction_bridge_left_coulomb": 750.0, "noise_seed": 1.0,
          "noise_std_position": 1e-4, "noise_std_angle": 1e-5, "noise_std_force": 20.0}
-COMMANDS = ("F_trolley", "F_bridge_right", "F_bridge_left", "v_hoist_ref")
 IN_NAMES = tuple(v.name for v in CONTROLLER_INPUTS)
 
 
 def record_inputs(sim_time: float) -> list[dict[str, float]]:
     """Controller inputs at every step of the reference scenario's first ``sim_time`` s."""
-    traj = Trajectory.from_path(REFERENCE_PATH)
-    plant = CranePlantModel(**PLANT)
-    ctrl = CraneController()
-
-    def inputs_at(t: float) -> dict[str, float]:
-        out = plant.outputs()
-        d = {k: out[k] for k in IN_NAMES if k in out}
-        d.update(traj.evaluate(t))
-        return d
-
-    rec = [inputs_at(0.0)]
-    cmd = ctrl.initial_outputs(rec[0])
-    for i in range(round(sim_time / H)):
-        t = i * H
-        plant.step(t, H, *(cmd[k] for k in COMMANDS))
-        rec.append(inputs_at(t + H))
-        cmd = ctrl.step(t, H, rec[-1])
+    loop = ClosedLoop(CranePlantModel(**PLANT), CraneController(),
+                      Trajectory.from_path(REFERENCE_PATH), H)
+    rec = [loop.inputs]
+    for _ in loop.run(round(sim_time / H)):
+        rec.append(loop.inputs)
     return rec
 
 

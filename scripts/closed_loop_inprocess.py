@@ -1,8 +1,7 @@
 """Development tool: step plant, trajectory and controller in-process (no FMI) for tuning.
 
-Same Gauss-Seidel order as the master: at each step the plant integrates over [t, t+h] with
-the commands computed at t, then the controller reads the measurement and the reference
-of t + h. Not the project's master; use ``cranefmu`` configs for real runs.
+The loop is :class:`cranefmu.tools.closed_loop.ClosedLoop` (the master's Gauss-Seidel
+order). Not the project's master; use ``cranefmu`` configs for real runs.
 
     .venv/bin/python scripts/closed_loop_inprocess.py
         [--scenario reference|corner_light|corner_heavy] [--h 0.001]
@@ -21,13 +20,8 @@ from typing import Any
 from cranefmu.runtime.control.controller import CraneController
 from cranefmu.runtime.drive import DriveModel
 from cranefmu.runtime.plant import CranePlantModel
-from cranefmu.runtime.trajectory import Trajectory
-
-REFERENCE_PATH = [
-    {"t": 0, "x": 4.0, "y": -2.0, "z": -3.5}, {"t": 1, "x": 4.0, "y": -2.0, "z": -3.5},
-    {"t": 13, "x": 9.0, "y": 2.0, "z": -1.5}, {"t": 17, "x": 9.0, "y": 2.0, "z": -1.5},
-    {"t": 27, "x": 6.0, "y": 0.0, "z": -2.5},
-]
+from cranefmu.runtime.trajectory import REFERENCE_PATH, Trajectory
+from cranefmu.tools.closed_loop import COMMANDS, ClosedLoop
 
 #: Realistic mismatch and sensor noise of the shared reference scenario.
 MISMATCH_PLANT: dict[str, float] = {
@@ -43,7 +37,7 @@ MISMATCH_PLANT: dict[str, float] = {
 
 SCENARIOS: dict[str, dict[str, Any]] = {
     "reference": {
-        "path": REFERENCE_PATH, "stop": 32.0, "t_last": 27.0,
+        "path": json.loads(REFERENCE_PATH), "stop": 32.0, "t_last": 27.0,
         "plant": {"x_bridge0": 4.0, "y_trolley0": -2.0, "l_rope0": 3.5, "m_load": 2100.0},
     },
     # Corners of the scheduling range, with paths suited to the rope length.
@@ -62,11 +56,6 @@ SCENARIOS: dict[str, dict[str, Any]] = {
         "plant": {"x_bridge0": 4.0, "y_trolley0": -1.0, "l_rope0": 5.0, "m_load": 5100.0},
     },
 }
-
-PLANT_TO_CONTROLLER = ("y_trolley", "v_trolley", "x_bridge_right", "x_bridge_left",
-                       "v_bridge_right", "v_bridge_left", "l_rope", "v_rope", "phi_x", "phi_y",
-                       "omega_x", "omega_y", "F_rope")
-COMMANDS = ("F_trolley", "F_bridge_right", "F_bridge_left", "v_hoist_ref")
 
 
 def run(scenario: str = "reference", h: float = 1e-3, controller: Mapping[str, float] | None = None,
@@ -87,15 +76,7 @@ def run(scenario: str = "reference", h: float = 1e-3, controller: Mapping[str, f
     pl = CranePlantModel(**pp)
     ctrl = CraneController(**(controller or {}))
     drives = ({k: DriveModel(**drive) for k in COMMANDS[:3]} if drive is not None else {})
-
-    def inputs_at(t: float) -> dict[str, float]:
-        out = pl.outputs()
-        d = {k: out[k] for k in PLANT_TO_CONTROLLER}
-        d.update(traj.evaluate(t))
-        return d
-
-    cmd = ctrl.initial_outputs(inputs_at(0.0))
-    applied = cmd
+    loop = ClosedLoop(pl, ctrl, traj, h, drives=drives, delay=delay)
     n = int(round(sc["stop"] / h))
     err_max = sway_res = skew_max = 0.0
     err_ss = 0.0
@@ -104,14 +85,8 @@ def run(scenario: str = "reference", h: float = 1e-3, controller: Mapping[str, f
                                                       "F_r", "F_l", "F_t", "v_h", "phi_x",
                                                       "phi_y", "m_hat", "dist_x", "dist_y")}
     t_wall = time.perf_counter()
-    for i in range(n):
-        t = i * h
-        act = applied if delay else cmd
-        u = [drives[k].step(t, h, act[k]) if k in drives else act[k] for k in COMMANDS]
-        pl.step(t, h, *u)
-        inp = inputs_at(t + h)
-        applied = cmd
-        cmd = ctrl.step(t, h, inp)
+    for t in loop.run(n):
+        inp, cmd = loop.inputs, loop.commands
         out = pl.outputs()
         ex = out["x_load"] - inp["x_ref"]
         ey = out["y_load"] - inp["y_ref"]

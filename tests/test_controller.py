@@ -268,6 +268,7 @@ def test_skew_stays_small_with_unequal_drive_friction_and_eccentric_trolley() ->
     equal): the true skew stays far below 5 mm and the skew observer finds the friction
     difference (positive: left needs more force)."""
     from cranefmu.runtime.plant import CranePlantModel
+    from cranefmu.tools.closed_loop import ClosedLoop
 
     path = [{"t": 0, "x": 4.0, "y": 3.5, "z": -2.0}, {"t": 0.5, "x": 4.0, "y": 3.5, "z": -2.0},
             {"t": 9.5, "x": 8.0, "y": 3.5, "z": -2.0}]
@@ -275,25 +276,12 @@ def test_skew_stays_small_with_unequal_drive_friction_and_eccentric_trolley() ->
     plant = CranePlantModel(x_bridge0=4.0, y_trolley0=3.5, l_rope0=2.0, m_load=3000.0,
                             friction_bridge_left_coulomb=1500.0,
                             friction_bridge_left_viscous=1250.0)
-    ctrl = CraneController()
-    names = [v.name for v in CONTROLLER_INPUTS[:13]]
-
-    def inputs(t: float) -> dict[str, float]:
-        o = plant.outputs()
-        d = {k: o[k] for k in names}
-        d.update(traj.evaluate(t))
-        return d
-
-    cmd = ctrl.initial_outputs(inputs(0.0))
-    h, skew_max, dist = 1e-3, 0.0, []
-    for i in range(int(10.5 / h)):
-        t = i * h
-        plant.step(t, h, cmd["F_trolley"], cmd["F_bridge_right"], cmd["F_bridge_left"],
-                   cmd["v_hoist_ref"])
-        cmd = ctrl.step(t, h, inputs(t + h))
+    loop = ClosedLoop(plant, CraneController(), traj, 1e-3)
+    skew_max, dist = 0.0, []
+    for t in loop.run(int(10.5 / loop.h)):
         skew_max = max(skew_max, abs(plant.x[1] - plant.x[0]))
         if 3.0 < t < 7.0:
-            dist.append(cmd["F_dist_hat_skew"])
+            dist.append(loop.commands["F_dist_hat_skew"])
     assert skew_max < 1e-3
     # Half the friction difference at ~0.7-1 m/s: (900 + 750 v)/2 N, above 700 N.
     assert np.mean(dist) > 700.0

@@ -23,7 +23,7 @@ What :func:`export_ssp` writes for a master :class:`~cranefmu.cosim.master.Syste
   ``ssd:ParameterBinding``;
 * ``ssd:DefaultExperiment`` with start and stop time and the communication step as the
   Open Simulation Platform annotation (``osp:FixedStepAlgorithm baseStepSize``), which
-  libcosim reads, plus a ``org.cranefmu.cosim.master`` annotation with the master settings
+  libcosim reads, plus a ``org.cranefmu.master`` annotation with the master settings
   (algorithm, order, recorded variables, decimation) that :func:`load_ssp` restores.
 
 :func:`load_ssp` reads such an archive back into a :class:`~cranefmu.cosim.master.System`
@@ -60,7 +60,7 @@ for _prefix, _uri in NS.items():
 
 #: Annotation types this module writes and reads.
 OSP_ANNOTATION = "com.opensimulationplatform"
-MASTER_ANNOTATION = "org.cranefmu.cosim.master"
+MASTER_ANNOTATION = "org.cranefmu.master"
 SSD_NAME = "SystemStructure.ssd"
 #: FMI types that can travel through a connection (the master's exchange types).
 _CONNECTOR_TYPES = ("Real", "Integer", "Boolean", "String")
@@ -359,7 +359,7 @@ class SspDescription:
         start: DefaultExperiment startTime in s (0 when absent).
         stop: DefaultExperiment stopTime in s, or None.
         step: Communication step in s from the OSP or cranefmu annotation, or None.
-        master: Settings of the ``org.cranefmu.cosim.master`` annotation (strings), if any.
+        master: Settings of the ``org.cranefmu.master`` annotation (strings), if any.
         settle_time: Metric settle time in s from that annotation, or None.
         limits: Metric acceptance limits from that annotation.
         units: Unit name -> base-unit exponents and factor/offset (strings).
