@@ -48,7 +48,8 @@ def _run(fmu_paths: dict[str, Path], path: list[dict[str, float]], plant: dict[s
               FmuSpec("ctrl", fmu_paths["CraneController"], {})],
         step=1e-3, stop=stop, record=RECORD)
     res = simulate_system(system)
-    assert res.meta["unconnected_inputs"] == []
+    # Only the plant's external load-force inputs, which default to 0 N.
+    assert res.meta["unconnected_inputs"] == ["plant.F_wind_x", "plant.F_wind_y"]
     assert res.meta["order"] == ["traj", "plant", "ctrl"]
     return {c: res[c] for c in RECORD} | {"time": res.time}
 

@@ -91,7 +91,7 @@ def test_order_of_the_real_crane_fmus(fmu_paths: dict[str, Path]) -> None:
         assert fed[("plant", v)] == "controller"
     assert ("controller", "x_load") not in fed
     assert fed[("controller", "x_ref_d4")] == "trajectory"
-    assert info.unconnected == []
+    assert info.unconnected == ["plant.F_wind_x", "plant.F_wind_y"]  # 0 N when unconnected
 
 
 # -- connections -----------------------------------------------------------------------------

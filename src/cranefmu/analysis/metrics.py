@@ -21,7 +21,8 @@ whose variables were not recorded is left out. With ``e(t) = p_load(t) − p_ref
 * ``peak_force.<inst>.<var>``: ``max_t |F|`` of every force output recorded (controller
   commands ``F_trolley``, ``F_bridge_right``, ``F_bridge_left`` and drive outputs ``F``), N.
 * ``wall_time_s`` (s) and ``real_time_factor`` = simulated time / wall time, plus the
-  master settings (``algorithm``, ``step``, ``order``, ``decimation``).
+  master settings (``algorithm``, ``step``, ``fmu_steps`` (each instance's own step, s),
+  ``order``, ``decimation``).
 """
 
 from __future__ import annotations
@@ -151,7 +152,7 @@ def compute_metrics(results: Results, settings: Settings = None) -> dict[str, An
         out["wall_time_s"] = float(wall)
         sim = float(t[-1] - t[0]) if len(t) else 0.0
         out["real_time_factor"] = sim / wall if wall > 0 else math.inf
-    for k in ("algorithm", "step", "order", "decimation", "status"):
+    for k in ("algorithm", "step", "fmu_steps", "order", "decimation", "status"):
         if k in meta:
             out[k] = meta[k]
     out["settle_time"] = settle

@@ -193,6 +193,34 @@ def resolve_connections(system: System, mds: dict[str, Any]) -> tuple[list[Conne
     return sorted(conns.values(), key=lambda c: (c.dst_inst, c.dst_var)), unconnected
 
 
+def step_ratio(spec: FmuSpec, system: System) -> int:
+    """How many system steps one step of ``spec`` spans (1 without its own ``step``).
+
+    Raises:
+        SystemDefinitionError: The instance's step is not a positive integer multiple of the
+            system's step, or the run is not a whole number of the instance's steps; the
+            message names ``fmus.<instance>.step``.
+    """
+    if spec.step is None:
+        return 1
+    key = f"fmus.{spec.name}.step"
+    h = float(system.step)
+    st = spec.step
+    if not (isinstance(st, int | float) and math.isfinite(st) and st > 0):
+        raise SystemDefinitionError(f"{key} = {st!r} s must be finite and > 0")
+    n = round(st / h)
+    if n < 1 or abs(n * h - st) > 1e-9 * st:
+        raise SystemDefinitionError(
+            f"{key} = {st!r} s is not an integer multiple of the communication step "
+            f"simulation.step = {h!r} s; allowed: k * {h!r} s for k = 1, 2, 3, ...")
+    span = float(system.stop) - float(system.start)
+    m = round(span / (n * h))
+    if abs(m * n * h - span) > 1e-9 * max(1.0, abs(span)):
+        raise SystemDefinitionError(
+            f"{key} = {st!r} s: stop - start = {span!r} s is not a whole number of its steps")
+    return n
+
+
 def check_system(system: System) -> CheckedSystem:
     """Check a system without instantiating anything.
 
@@ -228,6 +256,8 @@ def check_system(system: System) -> CheckedSystem:
         raise SystemDefinitionError(f"step_timeout = {system.step_timeout!r} s must be > 0")
     if not (isinstance(system.init_passes, int) and system.init_passes >= 1):
         raise SystemDefinitionError(f"init_passes = {system.init_passes!r} must be an int >= 1")
+    for spec in system.fmus:
+        step_ratio(spec, system)
     mds: dict[str, Any] = {}
     for spec in system.fmus:
         try:

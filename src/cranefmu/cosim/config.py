@@ -19,6 +19,8 @@ Schema (every key is checked; unknown keys at any level are refused)::
 
     [fmus.plant]                                   # one table per instance (name: [A-Za-z_]\\w*)
     path = "../fmus/CranePlant.fmu"                # relative to this file
+    step = 0.004            # optional: this FMU's own step, an integer multiple of
+                            # simulation.step (inputs sampled, outputs held in between)
     [fmus.plant.parameters]                        # optional: parameters and start values
     m_load = 2100.0
 
@@ -307,7 +309,9 @@ def parse_config(tree: Mapping[str, Any], file: Path | str, *,
         if not _NAME.match(inst):
             raise chk.fail(key, "instance names are identifiers ([A-Za-z_][A-Za-z0-9_]*)")
         entry = chk.table(key, entry)
-        chk.keys(key, entry, ("path", "parameters"))
+        chk.keys(key, entry, ("path", "parameters", "step"))
+        own_step = (chk.number(f"{key}.step", entry["step"], 0.0, 10.0, lo_open=True, unit="s")
+                    if "step" in entry else None)
         if "path" not in entry:
             raise chk.fail(f"{key}.path", "missing: the .fmu file of this instance")
         raw = chk.string(f"{key}.path", entry["path"])
@@ -355,7 +359,7 @@ def parse_config(tree: Mapping[str, Any], file: Path | str, *,
                     raise chk.fail(f"{key}.parameters.{pname}",
                                    f"{value!r}{unit} is outside [{lo:g}, {hi:g}]{unit} "
                                    "(min/max of the FMU's modelDescription.xml)")
-        specs.append(FmuSpec(inst, path, clean))
+        specs.append(FmuSpec(inst, path, clean, own_step))
         models[inst] = md.modelName
 
     conns_raw = tree.get("connections", [])
@@ -394,7 +398,8 @@ def parse_config(tree: Mapping[str, Any], file: Path | str, *,
     try:
         check_system(system)
     except SystemDefinitionError as exc:
-        key = ("connections" if "connection" in str(exc) or "input" in str(exc)
+        key = (str(exc).split(" ", 1)[0] if str(exc).startswith("fmus.")
+               else "connections" if "connection" in str(exc) or "input" in str(exc)
                else "simulation.order" if str(exc).startswith("order")
                else "simulation.record" if str(exc).startswith("record") else "fmus")
         raise chk.fail(key, str(exc)) from None

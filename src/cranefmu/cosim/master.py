@@ -14,6 +14,16 @@ Stepping (communication step ``h``, points ``t_k = start + k h``)
     step; a signal passing through ``n`` FMUs arrives ``n`` steps later instead of up to
     ``n - 1``.
 
+Multi-rate (``FmuSpec.step`` = ``n h``, :func:`~cranefmu.cosim.checks.step_ratio`)
+    Such an FMU steps once every ``n`` system steps, over ``[t_j, t_j + n h]`` with
+    ``t_j = start + j n h``, as a digital controller samples and holds: its inputs are set
+    once per own step and its outputs stay as they are in between. Gauss-Seidel calls it in
+    its place of the order during the last system step of its interval, so it reads the
+    outputs of the FMUs before it at ``t_j + n h`` (as with ``n = 1``); Jacobi sets its
+    inputs from the values at ``t_j`` (when its interval starts) and steps it during the
+    last system step of the interval, so its outputs appear at ``t_j + n h``, as libcosim
+    does with a step decimation factor.
+
 Initialisation
     instantiate, setupExperiment, parameters and start values, enterInitializationMode,
     outputs of every FMU, then ``init_passes`` passes in stepping order of (inputs <- the
@@ -52,6 +62,7 @@ from .checks import (
     model_variables,
     read_model_description,
     resolve_connections,
+    step_ratio,
 )
 from .failure import CoSimulationError, make_failure, write_outputs
 from .observers import Observer, ProgressBar, interactive
@@ -144,12 +155,17 @@ class _Run:
             raise SystemDefinitionError(
                 f"stop - start = {system.stop - self.t0!r} s is not a whole number of steps "
                 f"of {self.h!r} s")
+        specs = {f.name: f for f in system.fmus}
+        #: System steps per own step of each instance (multi-rate).
+        self.ratio = {n: step_ratio(specs[n], system) for n in self.order}
         self.t = self.t0
         self.phase = "initialisation"
         self.meta: dict[str, Any] = {
             "algorithm": system.algorithm, "order": self.order, "step": self.h,
             "start": self.t0, "stop": float(system.stop), "decimation": system.decimation,
             "step_timeout": system.step_timeout,
+            "fmu_steps": {f.name: (f.step if f.step is not None else self.h)
+                          for f in system.fmus},
             "fmus": [{"name": f.name, "path": str(Path(f.path).resolve()),
                       "sha256": _sha256(Path(f.path)), "model_name": self.mds[f.name].modelName,
                       "guid": self.mds[f.name].guid, "parameters": dict(f.parameters)}
@@ -288,6 +304,9 @@ class _Run:
         all_gets = tuple(g for n in self.order for g in self.gets[n])
         tick = max(1, n_steps // _PROGRESS_TICKS)
         notify = tuple(observers) or None
+        if any(r > 1 for r in self.ratio.values()):
+            self._step_multirate(interrupt, observers)
+            return
         for k in range(n_steps):
             t = t0 + k * h  # not accumulated: no drift over millions of steps
             self.t = t
@@ -324,6 +343,59 @@ class _Run:
                 for o in notify:
                     o.steps_done(kk, t0 + kk * h)
             if interrupt.flag:  # after recording: the step it stopped after is kept
+                self.t = t0 + kk * h
+                raise CallFailed(None, "interrupted", None, "interrupted (Ctrl-C)")
+
+    def _step_multirate(self, interrupt: _Interrupt, observers: Sequence[Observer]) -> None:
+        """:meth:`step_all` with instances of their own step (module docstring)."""
+        h, t0, dec, n_steps = self.h, self.t0, self.system.decimation, self.n_steps
+        timeout = self.system.step_timeout
+        gauss_seidel = self.system.algorithm == "gauss-seidel"
+        plan = [(self.slaves[n].do_step_call, self.slaves[n].fmu.component, self.slaves[n],
+                 self.puts[n], self.gets[n], self.ratio[n]) for n in self.order]
+        tick = max(1, n_steps // _PROGRESS_TICKS)
+        notify = tuple(observers) or None
+
+        def call(do_step: Any, comp: Any, slave: Slave, t: float, hh: float) -> None:
+            w = _time.perf_counter()
+            st = do_step(comp, t, hh, 1)
+            w = _time.perf_counter() - w
+            if timeout is not None and w > timeout and st <= 1:
+                raise CallFailed(slave, "timeout", None,
+                                  f"fmi2DoStep took {w:.3g} s of wall time "
+                                  f"(step_timeout {timeout:g} s)")
+            if st > 1:
+                slave.check("fmi2DoStep", st)
+
+        for k in range(n_steps):
+            self.t = t0 + k * h
+            if gauss_seidel:
+                for do_step, comp, slave, puts, gets, n in plan:
+                    if (k + 1) % n:
+                        continue  # holds its outputs; steps at the end of its interval
+                    for put in puts:
+                        put()
+                    call(do_step, comp, slave, t0 + (k + 1 - n) * h, n * h)
+                    for g in gets:
+                        g()
+            else:
+                for _, _, _, puts, _, n in plan:
+                    if k % n == 0:  # sampled when its interval starts
+                        for put in puts:
+                            put()
+                ending = [p for p in plan if (k + 1) % p[5] == 0]
+                for do_step, comp, slave, _, _, n in ending:
+                    call(do_step, comp, slave, t0 + (k + 1 - n) * h, n * h)
+                for p in ending:
+                    for g in p[4]:
+                        g()
+            kk = k + 1
+            if kk % dec == 0 or kk == n_steps:
+                self._record(t0 + kk * h)
+            if notify is not None and kk % tick == 0:
+                for o in notify:
+                    o.steps_done(kk, t0 + kk * h)
+            if interrupt.flag:
                 self.t = t0 + kk * h
                 raise CallFailed(None, "interrupted", None, "interrupted (Ctrl-C)")
 

@@ -105,12 +105,24 @@ def simulate_ssp_libcosim(ssp: Path | str, *, record: list[str] | None = None,
     for j, (si, vr) in enumerate(refs):
         t_ns, steps, values = observer.time_series_real_samples(si, vr, from_step=1,
                                                                 sample_count=n_steps)
-        if len(values) != n_steps:
+        if len(values) == n_steps:
+            data[:, j] = values
+            if time is None:
+                time = np.asarray(t_ns, dtype=np.float64) / _NS
+            continue
+        # A component with its own step (OSP StepSizeHint, a decimation factor) is sampled
+        # at its steps only (and at step 0, its initial output): hold each sample until
+        # the next, on the base step grid.
+        _, steps, values = observer.time_series_real_samples(si, vr, from_step=0,
+                                                             sample_count=n_steps + 1)
+        steps = np.asarray(steps)
+        idx = np.searchsorted(steps, np.arange(1, n_steps + 1), side="right") - 1
+        if len(values) == 0 or steps[0] != 0 or steps[-1] > n_steps:
             raise OspError(f"libcosim returned {len(values)} samples of {record[j]}, "
-                           f"expected {n_steps}")
-        data[:, j] = values
-        if time is None:
-            time = np.asarray(t_ns, dtype=np.float64) / _NS
+                           f"expected {n_steps} or one per step of its own")
+        data[:, j] = np.asarray(values, dtype=np.float64)[idx]
+    if time is None:
+        time = desc.start + np.arange(1, n_steps + 1) * h
     meta: dict[str, Any] = {"tool": "libcosim", "algorithm": "fixed-step (jacobi)",
                             "step": h, "start": desc.start, "stop": t_end, "ssp": str(ssp)}
-    return Results(time if time is not None else np.empty(0), record, data, meta)
+    return Results(time, record, data, meta)

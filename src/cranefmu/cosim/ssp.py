@@ -21,6 +21,11 @@ What :func:`export_ssp` writes for a master :class:`~cranefmu.cosim.master.Syste
   same wiring;
 * the instance's configured parameter values as ``resources/<instance>.ssv`` bound with an
   ``ssd:ParameterBinding``;
+* an instance's own communication step (``FmuSpec.step``, multi-rate) as the Open
+  Simulation Platform component annotation ``osp:StepSizeHint``: libcosim's fixed-step
+  algorithm turns it into a step decimation factor of the base step (the component steps
+  every n base steps with step n h; its inputs are set and its outputs published at its
+  own steps). SSP 1.0 itself has no per-component step;
 * ``ssd:DefaultExperiment`` with start and stop time and the communication step as the
   Open Simulation Platform annotation (``osp:FixedStepAlgorithm baseStepSize``), which
   libcosim reads, plus a ``org.cranefmu.master`` annotation with the master settings
@@ -248,6 +253,10 @@ def build_ssd(system: System, *, name: str = "crane", sources: dict[str, str] | 
             bindings = ET.SubElement(comp, _q("ssd", "ParameterBindings"))
             ET.SubElement(bindings, _q("ssd", "ParameterBinding"),
                           type="application/x-ssp-parameter-set", source=ssv_path)
+        if spec.step is not None:
+            canns = ET.SubElement(comp, _q("ssd", "Annotations"))
+            cann = ET.SubElement(canns, _q("ssc", "Annotation"), type=OSP_ANNOTATION)
+            ET.SubElement(cann, _q("osp", "StepSizeHint"), value=_real_text(spec.step))
     if conns:
         cel = ET.SubElement(sysel, _q("ssd", "Connections"))
         for c in conns:
@@ -340,12 +349,14 @@ class SspComponent:
         source: Archive path of its FMU.
         connectors: Connector name -> (kind, FMI type, unit or None).
         parameters: Values from its parameter bindings, typed by the ssv element.
+        step: Its own communication step (OSP ``StepSizeHint``) in s, or None.
     """
 
     name: str
     source: str
     connectors: dict[str, tuple[str, str, str | None]] = field(default_factory=dict)
     parameters: dict[str, float | int | bool | str] = field(default_factory=dict)
+    step: float | None = None
 
 
 @dataclass
@@ -474,6 +485,10 @@ def read_ssp(path: Path | str) -> SspDescription:
                     comp.parameters.update(_read_parameter_set(zf.read(src), f"{path.name}/{src}"))
                 for pset in b.findall("ssd:ParameterValues/ssv:ParameterSet", NS):
                     comp.parameters.update(_parameters_of(pset, where))
+            for ann in el.findall("ssd:Annotations/ssc:Annotation", NS):
+                hint = ann.find("osp:StepSizeHint", NS)
+                if ann.get("type") == OSP_ANNOTATION and hint is not None:
+                    comp.step = float(hint.get("value", "nan"))
             desc.components.append(comp)
     known = {c.name: c for c in desc.components}
     for con in system.findall("ssd:Connections/ssd:Connection", NS):
@@ -568,7 +583,8 @@ def load_ssp(path: Path | str, *, extract_to: Path | str | None = None) -> Syste
                        "archive or run it with an explicit stop time")
     m = desc.master
     kwargs: dict[str, Any] = {
-        "fmus": [FmuSpec(c.name, fmus[c.source], dict(c.parameters)) for c in desc.components],
+        "fmus": [FmuSpec(c.name, fmus[c.source], dict(c.parameters), c.step)
+                 for c in desc.components],
         "connections": list(desc.connections),
         "auto_connect": False,
         "start": desc.start,

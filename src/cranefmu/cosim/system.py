@@ -28,11 +28,15 @@ class FmuSpec:
         path: The ``.fmu`` file (any FMI 2.0 co-simulation FMU).
         parameters: Values set before initialisation (parameters and start values), by
             variable name; Real takes int/float, Integer int, Boolean bool, String str.
+        step: This instance's own communication step in s, an integer multiple of the
+            system's step (a digital controller's sample time), or None for the system's
+            step. Its inputs are sampled at its steps and its outputs held in between.
     """
 
     name: str
     path: Path
     parameters: dict[str, float | int | bool | str] = field(default_factory=dict)
+    step: float | None = None
 
 
 @dataclass
