@@ -14,6 +14,10 @@ whose variables were not recorded is left out. With ``e(t) = p_load(t) − p_ref
 * ``residual_sway_deg``: largest angle of the rope from the vertical over the steady
   window, ``acos(cos phi_x cos phi_y)`` (evaluated with atan2), in degrees (from the
   plant's measured angles).
+* ``residual_sway_rel_deg``: the same angle measured from the rope direction the
+  controller wants (its outputs ``phi_x_d``, ``phi_y_d``, when recorded): the sway about the
+  rope's equilibrium. They differ when a force acts on the load, which the rope must lean
+  against (20 N on 2.1 t: 0.056°).
 * ``max_skew = max_t |x_bridge_left − x_bridge_right|`` (m), from a true-skew output
   ``skew_true`` when an FMU provides one, else from the plant's measured drive positions
   (which carry the sensor noise: with 0.1 mm position noise that alone reaches ~0.6 mm),
@@ -138,6 +142,14 @@ def compute_metrics(results: Results, settings: Settings = None) -> dict[str, An
         horiz = np.hypot(np.sin(px) * np.cos(py), np.sin(py))
         ang = np.arctan2(horiz, np.cos(px) * np.cos(py))
         out["residual_sway_deg"] = float(np.degrees(ang.max()))
+        pxd, pyd = _col(results, "phi_x_d"), _col(results, "phi_y_d")
+        if pxd is not None and pyd is not None:
+            e = np.stack([np.sin(px) * np.cos(py), np.sin(py), np.cos(px) * np.cos(py)])
+            qx, qy = pxd[steady], pyd[steady]
+            ed = np.stack([np.sin(qx) * np.cos(qy), np.sin(qy), np.cos(qx) * np.cos(qy)])
+            cross = np.linalg.norm(np.cross(e, ed, axis=0), axis=0)
+            rel = np.arctan2(cross, np.sum(e * ed, axis=0))
+            out["residual_sway_rel_deg"] = float(np.degrees(rel.max()))
     skew, source = bridge_skew(results)
     if skew is not None and len(skew):
         out["max_skew"] = float(np.abs(skew).max())

@@ -15,7 +15,8 @@ from .system import System
 #: :func:`cranefmu.analysis.metrics.compute_metrics`).
 METRIC_NAMES: tuple[str, ...] = (
     "max_error_3d", "rms_error_3d", "max_error_x", "max_error_y", "max_error_z",
-    "steady_state_error", "residual_sway_deg", "max_skew", "wall_time_s", "real_time_factor",
+    "steady_state_error", "residual_sway_deg", "residual_sway_rel_deg", "max_skew",
+    "wall_time_s", "real_time_factor",
 )
 #: Metrics whose limit is a lower bound (all others are upper bounds).
 LOWER_BOUNDS: frozenset[str] = frozenset({"real_time_factor"})

@@ -38,8 +38,8 @@ class SweepOutcome:
 
 def write_table(records: Iterable[Mapping[str, Any]], variables: Sequence[str],
                 path: Path) -> Path:
-    """CSV with one row per variant: id, kind, varied values, metrics, status, error, wall
-    and CPU time (s)."""
+    """CSV with one row per variant: id, kind, case name, varied values, metrics, status,
+    error, wall and CPU time (s)."""
     records = list(records)
     metric_names: list[str] = []
     for r in records:
@@ -48,11 +48,11 @@ def write_table(records: Iterable[Mapping[str, Any]], variables: Sequence[str],
                 metric_names.append(m)
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["variant", "kind", *variables, *metric_names, "status", "error", "wall_s",
-                    "cpu_s"])
+        w.writerow(["variant", "kind", "case", *variables, *metric_names, "status", "error",
+                    "wall_s", "cpu_s"])
         for r in records:
             vals, mets = r.get("values", {}), r.get("metrics", {})
-            w.writerow([r["id"], r.get("kind", ""),
+            w.writerow([r["id"], r.get("kind", ""), r.get("case", ""),
                         *(_fmt(vals.get(v)) for v in variables),
                         *(_fmt(mets.get(m)) for m in metric_names),
                         r["status"], r.get("error", ""), _fmt(r.get("wall_s")),
@@ -164,6 +164,31 @@ def variable_units(info: BaseInfo, names: Iterable[str]) -> dict[str, str]:
     return out
 
 
+#: Columns of :func:`case_table`: heading, metric, factor to the shown unit, format.
+CASE_COLUMNS = (("max 3-D error / mm", "max_error_3d", 1e3, ".2f"),
+                ("RMS / mm", "rms_error_3d", 1e3, ".2f"),
+                ("steady state / mm", "steady_state_error", 1e3, ".3f"),
+                ("residual sway / °", "residual_sway_deg", 1.0, ".3f"),
+                ("max skew / mm", "max_skew", 1e3, ".2f"))
+
+
+def case_table(records: Sequence[Mapping[str, Any]]) -> str:
+    """A Markdown table of the case variants: the :data:`CASE_COLUMNS` metrics and the peak
+    drive force (largest ``peak_force.*``, kN); failed cases show their status."""
+    head = ["case", *(c[0] for c in CASE_COLUMNS), "peak drive force / kN"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in records:
+        m = r.get("metrics", {})
+        if r.get("status") != "ok":
+            cells = [r.get("status", "")] * (len(head) - 1)
+        else:
+            cells = [format(m[k] * f, fmt) if k in m else "" for _, k, f, fmt in CASE_COLUMNS]
+            peaks = [v for k, v in m.items() if k.startswith("peak_force.")]
+            cells.append(f"{max(peaks) / 1e3:.2f}" if peaks else "")
+        lines.append("| " + " | ".join([r.get("case", r["id"]), *cells]) + " |")
+    return "\n".join(lines)
+
+
 def summary(spec: SweepSpec, outcome: SweepOutcome) -> str:
     """A few lines: counts, and percentiles of the sweep's metric."""
     recs = list(outcome.records.values())
@@ -177,6 +202,9 @@ def summary(spec: SweepSpec, outcome: SweepOutcome) -> str:
             lines.append(f"{spec.metric} over {label} ({v.size} ok): median "
                          f"{np.median(v):.4g}, 95th percentile {np.percentile(v, 95):.4g}, "
                          f"max {v.max():.4g}")
+    cases = [r for r in recs if r.get("kind") == "case"]
+    if cases:
+        lines += ["", case_table(sorted(cases, key=lambda r: r["id"])), ""]
     lines.append(f"table: {outcome.csv}")
     lines += [f"plot: {p}" for p in outcome.plots]
     return "\n".join(lines)

@@ -61,7 +61,8 @@ def run_variant(task: Mapping[str, Any]) -> dict[str, Any]:
     """
     t0, c0 = time.perf_counter(), time.process_time()
     rec: dict[str, Any] = {"id": task["id"], "kind": task["kind"], "values": task["values"],
-                           "status": "ok", "error": "", "metrics": {}}
+                           "case": task.get("case", ""), "status": "ok", "error": "",
+                           "metrics": {}}
     try:
         rec["metrics"] = _run_scenario(task["base"], task["overrides"])
     except KeyboardInterrupt:
@@ -86,9 +87,9 @@ def make_tasks(spec: SweepSpec, info: BaseInfo, variants: Sequence[Variant]) -> 
     """One picklable task per variant for :func:`run_variant`."""
     tasks = []
     for v in variants:
-        overrides = {**spec.fixed, **variant_parameters(info, v.values)}
+        overrides = {**spec.fixed, **variant_parameters(info, v.values), **v.overrides}
         tasks.append({"id": v.id, "kind": v.kind, "values": v.values, "base": str(spec.base),
-                      "overrides": overrides})
+                      "overrides": overrides, "case": v.case})
     return tasks
 
 
@@ -165,6 +166,7 @@ def _iter_local(tasks: Sequence[dict], workers: int) -> Iterable[dict]:
 
 def _crashed(task: Mapping[str, Any], message: str) -> dict[str, Any]:
     return {"id": task["id"], "kind": task["kind"], "values": task["values"],
+            "case": task.get("case", ""),
             "status": "failed", "error": message, "metrics": {}, "wall_s": math.nan,
             "pid": None, "finished": time.time()}
 

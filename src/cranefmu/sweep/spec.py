@@ -31,6 +31,12 @@ A sweep file (TOML) names a base scenario config and the values to vary::
     low = 0.0
     high = 0.05
 
+    [cases.latency]               # optional named variants, each any config overrides on
+    "plant.sensor_delay" = 0.01   # top of [set] (an error budget: one effect per case)
+    [cases.all_effects]
+    "plant.sensor_delay" = 0.01
+    "plant.rope_elastic" = 1
+
     [plots]                       # optional
     heatmap = ["plant.m_load", "rope_length"]
     metric = "max_error_3d"
@@ -51,9 +57,10 @@ of the derived variables, which keep related parameters of several FMUs consiste
 Variants: with ``combine = "separate"`` the grid points run with every Monte Carlo variable
 at its base value (ids ``g0000`` …) and the Monte Carlo samples run with every grid variable
 at its base value (ids ``r0000`` …); with ``"product"`` every sample runs at every grid point
-(ids ``g0000r0000`` …). Sample ``i`` is drawn from ``numpy.random.default_rng([seed, i])``,
-so it does not depend on the number of samples, and a truncated normal is drawn by
-rejection.
+(ids ``g0000r0000`` …). Cases run with every varied variable at its base value (ids
+``c00`` …, kind ``case``; their names go into the ``case`` column). Sample ``i`` is drawn
+from ``numpy.random.default_rng([seed, i])``, so it does not depend on the number of
+samples, and a truncated normal is drawn by rejection.
 The file is checked with the scenario config's typed readers
 (:class:`cranefmu.cosim.config.Checker`); every error names the key, its value and what is
 allowed.
@@ -130,6 +137,7 @@ class SweepSpec:
         random: Monte Carlo variables, in file order.
         heatmap: The two grid variables of the heat map, or None.
         metric: Metric shown in the plots and the summary.
+        cases: Named variants ``(name, overrides)``, in file order.
     """
 
     path: Path
@@ -142,6 +150,7 @@ class SweepSpec:
     random: tuple[RandomVar, ...] = ()
     heatmap: tuple[str, str] | None = None
     metric: str = "max_error_3d"
+    cases: tuple[tuple[str, dict[str, Any]], ...] = ()
 
     @property
     def variables(self) -> list[str]:
@@ -151,11 +160,14 @@ class SweepSpec:
 
 @dataclass(frozen=True)
 class Variant:
-    """One run of a sweep: its id, kind (``grid``/``random``/``product``) and varied values."""
+    """One run of a sweep: its id, kind (``grid``/``random``/``product``/``case``), varied
+    values, and for a case its name and overrides."""
 
     id: str
     kind: str
     values: dict[str, float]
+    case: str = ""
+    overrides: dict[str, Any] = field(default_factory=dict)
 
 
 def _variable_name(chk: Checker, key: str, name: str) -> str:
@@ -234,7 +246,7 @@ def load_sweep(path: Path | str) -> SweepSpec:
     path = Path(path).resolve()
     doc = read_toml(path, SweepFileError)
     chk = Checker(path, SweepFileError)
-    chk.keys("", doc, ("sweep", "set", "grid", "random", "plots"))
+    chk.keys("", doc, ("sweep", "set", "grid", "random", "cases", "plots"))
     if not isinstance(doc.get("sweep"), dict):
         raise chk.fail("sweep", "a [sweep] table with at least 'base' is required")
     head = doc["sweep"]
@@ -249,15 +261,9 @@ def load_sweep(path: Path | str) -> SweepSpec:
     combine = chk.string("sweep.combine", head.get("combine", "separate"),
                          ("separate", "product"))
 
-    fixed = dict(chk.table("set", doc.get("set", {})))
-    for k, v in fixed.items():
-        try:
-            parameter = is_parameter_override(k)
-        except ValueError as exc:
-            raise chk.fail(f"set.{k}", str(exc)) from None
-        if parameter and (not isinstance(v, int | float | str) or isinstance(v, bool)):
-            raise chk.fail(f"set.{k}", f"{v!r}: expected a number or a string")
-        # Everything else is checked by load_config with the base scenario.
+    fixed = _overrides(chk, "set", doc.get("set", {}))
+    cases = tuple((name, _overrides(chk, f"cases.{name}", table))
+                  for name, table in chk.table("cases", doc.get("cases", {})).items())
     if "stop" in head:
         fixed["stop"] = chk.number("sweep.stop", head["stop"], 0.0, lo_open=True, unit="s")
 
@@ -276,8 +282,8 @@ def load_sweep(path: Path | str) -> SweepSpec:
         raise chk.fail("sweep.samples", "must be >= 1 when [random] variables are given")
     if samples and not random:
         raise chk.fail("sweep.samples", "needs at least one [random.<variable>] table")
-    if not grid and not random:
-        raise chk.fail("grid", "a sweep needs a [grid] or [random] variable")
+    if not grid and not random and not cases:
+        raise chk.fail("grid", "a sweep needs a [grid] or [random] variable or [cases]")
 
     plots = chk.table("plots", doc.get("plots", {}))
     chk.keys("plots", plots, ("heatmap", "metric"))
@@ -291,7 +297,21 @@ def load_sweep(path: Path | str) -> SweepSpec:
     metric = chk.string("plots.metric", plots.get("metric", "max_error_3d"))
     return SweepSpec(path=path, base=base, seed=seed, samples=samples, combine=combine,
                      fixed=fixed, grid=tuple(grid), random=tuple(random), heatmap=heatmap,
-                     metric=metric)
+                     metric=metric, cases=cases)
+
+
+def _overrides(chk: Checker, key: str, table: Any) -> dict[str, Any]:
+    """A table of config overrides (``[set]``, ``[cases.<name>]``), keys checked."""
+    out = dict(chk.table(key, table))
+    for k, v in out.items():
+        try:
+            parameter = is_parameter_override(k)
+        except ValueError as exc:
+            raise chk.fail(f"{key}.{k}", str(exc)) from None
+        if parameter and (not isinstance(v, int | float | str) or isinstance(v, bool)):
+            raise chk.fail(f"{key}.{k}", f"{v!r}: expected a number or a string")
+        # Everything else is checked by load_config with the base scenario.
+    return out
 
 
 def expand_variants(spec: SweepSpec, base_values: Mapping[str, float]) -> list[Variant]:
@@ -311,7 +331,8 @@ def expand_variants(spec: SweepSpec, base_values: Mapping[str, float]) -> list[V
         samples.append({r.name: r.draw(rng) for r in spec.random})
     nominal_grid = {n: float(base_values[n]) for n in grid_names}
     nominal_rand = {r.name: float(base_values[r.name]) for r in spec.random}
-    out: list[Variant] = []
+    out: list[Variant] = [Variant(f"c{i:02d}", "case", {**nominal_grid, **nominal_rand}, name,
+                                  dict(ov)) for i, (name, ov) in enumerate(spec.cases)]
     if spec.combine == "product" and grid_points and samples:
         for gi, gp in enumerate(grid_points):
             for ri, rs in enumerate(samples):
