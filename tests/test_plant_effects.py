@@ -104,7 +104,8 @@ def test_angle_sensor_lag_matches_scipy_first_order() -> None:
     assert [r["y_trolley"] for r in b] == [r["y_trolley"] for r in a]
 
 
-def _bounce(m_after: float, EA: float, l0: float) -> tuple[float, np.ndarray, np.ndarray]:
+def _bounce(m_after: float, EA: float, l0: float
+            ) -> tuple[CranePlantModel, np.ndarray, np.ndarray]:
     plant = CranePlantModel(rope_elastic=1.0, rope_EA=EA, rope_damping_ratio=0.0,
                             friction_scale=0.0, l_rope0=l0, m_load=2100.0,
                             m_load_after=m_after, load_change_time=0.1)
@@ -113,20 +114,21 @@ def _bounce(m_after: float, EA: float, l0: float) -> tuple[float, np.ndarray, np
         plant.step(k * H, H, 0.0, 0.0, 0.0, 0.0)
         t.append((k + 1) * H)
         F.append(plant.outputs()["F_rope"])
-    return plant.g, np.array(t), np.array(F)
+    return plant, np.array(t), np.array(F)
 
 
 @pytest.mark.parametrize(("EA", "l0"), [(4.6e6, 3.5), (2.0e6, 1.5)])
 def test_elastic_rope_bounce_frequency(EA: float, l0: float) -> None:
     m = 2600.0
-    g, t, F = _bounce(m, EA, l0)
+    plant, t, F = _bounce(m, EA, l0)
+    g = plant.g
     keep = t > 0.12
     s = F[keep] - m * g  # oscillates about the new static force
     idx = np.nonzero((s[:-1] < 0.0) & (s[1:] >= 0.0))[0]
     tt = t[keep]
     tc = tt[idx] - s[idx] * (tt[idx + 1] - tt[idx]) / (s[idx + 1] - s[idx])
     period = (tc[-1] - tc[0]) / (len(tc) - 1)
-    omega = math.sqrt(EA / l0 / m)
+    omega = math.sqrt(EA / plant.x[10] / m)  # k = EA / (the hoist's unstretched rope)
     assert len(tc) >= 5
     assert 2.0 * math.pi / period == pytest.approx(omega, rel=0.01)
     # Undamped: the swing of the rope force keeps its amplitude (2 x 500 kg x g).
@@ -135,8 +137,10 @@ def test_elastic_rope_bounce_frequency(EA: float, l0: float) -> None:
 
 def test_elastic_rope_static_stretch_and_damping() -> None:
     plant = CranePlantModel(rope_elastic=1.0, l_rope0=3.0, friction_scale=0.0)
-    k = plant.EA / 3.0
+    k = plant.EA / plant.x[10]
+    assert plant.x[12] == 3.0  # the load hangs at l_rope0
     assert plant.x[12] - plant.x[10] == pytest.approx(plant.m_l * plant.g / k, rel=1e-12)
+    assert plant.outputs()["l_rope"] == plant.x[10] < 3.0 - 0.01
     assert plant.outputs()["F_rope"] == pytest.approx(plant.m_l * plant.g, rel=1e-12)
     # With damping the bounce after a load change dies away.
     plant = CranePlantModel(rope_elastic=1.0, rope_damping_ratio=0.1, friction_scale=0.0,

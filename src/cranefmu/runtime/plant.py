@@ -57,8 +57,9 @@ Real-crane effects (each off by default)
   unstretched length ``l``. The rope force is ``T = max(0, k (ρ − l) + c (ρ̇ − l̇))`` with
   ``k = EA/l`` (``rope_EA`` is the stiffness of the whole reeving, so ``k`` grows as the
   rope shortens) and ``c = 2 ζ √(k m_l)``; the load gets its vertical bounce mode
-  ``ω = √(k/m_l)``. It starts at the static stretch. ``F_rope`` is this ``T``; ``l_rope``
-  stays the hoist's (encoder) length.
+  ``ω = √(k/m_l)``. It starts at rest at the static stretch with the load at ``l_rope0``
+  (the hoist's rope is then ``l_rope0 / (1 + m_l g/EA)``). ``F_rope`` is this ``T``;
+  ``l_rope`` stays the hoist's (encoder) length, unstretched.
 * Force on the load (:mod:`.load_forces` plus the inputs ``F_wind_x``, ``F_wind_y``):
   ``m_l a_l = m_l g⃗ − T e + F``, held over each communication step.
 """
@@ -192,10 +193,11 @@ class CranePlantModel:
         self.x = [x0, x0, p["y_trolley0"], p["phi_x0"], p["phi_y0"],
                   0.0, 0.0, 0.0, 0.0, 0.0, p["l_rope0"], 0.0]
         if self.elastic:
-            # Start at the static stretch of the hanging load (no bounce at t = 0).
-            k = self.EA / p["l_rope0"]
-            s0 = self.m_l * self.g * math.cos(p["phi_x0"]) * math.cos(p["phi_y0"]) / k
-            self.x += [p["l_rope0"] + s0, 0.0]
+            # l_rope0 is where the load hangs; the hoist's unstretched rope is shorter by
+            # the static stretch (no bounce at t = 0): EA (ρ0 − l)/l = T0.
+            T0 = self.m_l * self.g * math.cos(p["phi_x0"]) * math.cos(p["phi_y0"])
+            self.x[_L] = p["l_rope0"] / (1.0 + T0 / self.EA)
+            self.x += [p["l_rope0"], 0.0]
         self.load_force = LoadForce(p)
         self.t = 0.0
         self._inputs = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)

@@ -178,6 +178,8 @@ class CraneController:
         self.obs_ly = DisturbanceObserver(pole_l, p["observer_limit_load"])
         #: Horizontal rope force on the load at the last sample, −T e_x and −T e_y [N].
         self._rope_load = (0.0, 0.0)
+        #: Filtered load force (x, y), each [F, dF/dt, d²F/dt²] (N, N/s, N/s²).
+        self.load_filter = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
         self.rope_EA = p["model_rope_EA"]
         #: Tension the rope stretch is computed from (desired tension of the last sample) [N].
         self._T_rope = 0.0
@@ -218,6 +220,7 @@ class CraneController:
             (plx, ply), self._rope_load = self._load_terms(inputs)
             self.obs_lx.reset(plx)
             self.obs_ly.reset(ply)
+            self.load_filter = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
         self._since = 0.0
         self.hoist.v_int = 0.0
         self.history.entries = []
@@ -271,6 +274,7 @@ class CraneController:
                 "held": dict(self._held), "since": self._since, "last": dict(self._last),
                 "obs_lx": self.obs_lx.get_state(), "obs_ly": self.obs_ly.get_state(),
                 "rope_load": list(self._rope_load), "history": self.history.get_state(),
+                "load_filter": [list(f) for f in self.load_filter],
                 "T_rope": self._T_rope, "dt_last": self._dt_last,
                 "drives": {k: d.get_state() for k, d in self.drives.items()}}
 
@@ -288,6 +292,7 @@ class CraneController:
         self.obs_ly.set_state(state["obs_ly"])
         rx, ry = state["rope_load"]
         self._rope_load = (float(rx), float(ry))
+        self.load_filter = [[float(v) for v in f] for f in state["load_filter"]]
         self.history.set_state(state["history"])
         self._T_rope = float(state["T_rope"])
         self._dt_last = float(state["dt_last"])
@@ -362,6 +367,12 @@ class CraneController:
             self.obs_lx.update(dt, plx, 0.5 * (rx0 + rope_load[0]))
             self.obs_ly.update(dt, ply, 0.5 * (ry0 + rope_load[1]))
             self._rope_load = rope_load
+            w = self.p["load_force_filter_pole"]
+            for f, F_hat in zip(self.load_filter, self.load_force_hat(), strict=True):
+                # Critically damped f̈ = w² (F̂ − f) − 2 w ḟ, symplectic Euler (w dt << 1).
+                f[2] = w * w * (F_hat - f[0]) - 2.0 * w * f[1]
+                f[1] += dt * f[2]
+                f[0] += dt * f[1]
         # Mean generalised forces over the step: forces held, rope terms trapezoidal.
         u_y = last["F_y"] - last["ffc_y"] + 0.5 * (last["T_y"] + t_y)
         u_c = (last["F_r"] + last["F_l"] - last["ffc_r"] - last["ffc_l"]
@@ -391,9 +402,12 @@ class CraneController:
         self._check_measurements(t, m)
         try:
             if self.load_obs:
-                fx, fy = self.load_force_hat()
-                m_l = self.mass.m_hat
-                ds = state_transformation(m, self.g, (fx / m_l, fy / m_l))
+                k = 1.0 / self.mass.m_hat
+                fx, fy = self.load_filter
+                # Value and rate: the filtered acceleration would carry the estimate's
+                # noise times the filter pole squared into the drive forces.
+                ds = state_transformation(m, self.g, ((k * fx[0], k * fx[1], 0.0),
+                                                      (k * fy[0], k * fy[1], 0.0)))
             else:
                 ds = state_transformation(m, self.g)
         except ValueError as exc:

@@ -79,6 +79,9 @@ _LOOP_PARAMS: tuple[ParamSpec, ...] = (
               "guiding it); 0 = no such observer", 0.0, 1e3),
     ParamSpec("observer_limit_load", 2000.0, "N", "clamp of the estimated force on the load",
               0.0, 1e6),
+    ParamSpec("load_force_filter_pole", 20.0, "1/s",
+              "double pole of the filter that gives the estimated load force its rate and "
+              "acceleration (for the state transformation)", 0.1, 1e3),
     ParamSpec("model_T_drive", 0.0, "s",
               "controller model: time constant of the force drives (first-order lag); the "
               "observers and the latency prediction use the force the modelled drive "

@@ -109,18 +109,22 @@ def _atan(u: _D2) -> _D2:
 
 
 def state_transformation(ref: Mapping[str, float], g: float = 9.81,
-                         f_load: tuple[float, float] = (0.0, 0.0)) -> DesiredState:
+                         f_load: tuple[tuple[float, float, float],
+                                       tuple[float, float, float]] | None = None
+                         ) -> DesiredState:
     """Exact 3-D state transformation (flat output → desired state), see module docstring.
 
     Args:
         ref: ``x_ref, y_ref, z_ref`` (m) and ``*_ref_d1 … *_ref_d4`` (m/s … m/s⁴), the desired
             load position and its derivatives.
         g: gravitational acceleration, m/s².
-        f_load: a horizontal force on the load divided by the load mass, (x, y) in m/s².
-            Newton's law becomes ``m_l a_l = m_l g_vec + m_l f_load + T_vec``: the rope is
-            then parallel to ``(ẍ_l − f_x, ÿ_l − f_y, z̈_l + g)``, so these replace ``ẍ_l, ÿ_l``
-            wherever they give the rope direction, and ``a_load`` carries them too (what the
-            drives must supply); the load position and its derivatives are unchanged.
+        f_load: a horizontal force on the load divided by the load mass, for x and y each
+            its value, rate and acceleration (m/s², m/s³, m/s⁴), or None. Newton's law
+            becomes ``m_l a_l = m_l g_vec + m_l f_load + T_vec``: the rope is then parallel
+            to ``(ẍ_l − f_x, ÿ_l − f_y, z̈_l + g)``, so these (with their derivatives)
+            replace ``ẍ_l, ÿ_l`` wherever they give the rope direction, and ``a_load``
+            carries them too (what the drives must supply); the load position and its
+            derivatives are unchanged.
 
     Returns:
         The desired trolley positions, rope length and angles with their first two time
@@ -139,8 +143,12 @@ def state_transformation(ref: Mapping[str, float], g: float = 9.81,
     if not ref["z_ref"] < 0.0:
         raise ValueError(f"z_ref = {ref['z_ref']!r} m: the load must hang below the trolley "
                          "(z < 0)")
-    ax = (ref["x_ref_d2"] - f_load[0], ref["x_ref_d3"], ref["x_ref_d4"])
-    ay = (ref["y_ref_d2"] - f_load[1], ref["y_ref_d3"], ref["y_ref_d4"])
+    ax = (ref["x_ref_d2"], ref["x_ref_d3"], ref["x_ref_d4"])
+    ay = (ref["y_ref_d2"], ref["y_ref_d3"], ref["y_ref_d4"])
+    if f_load is not None:
+        fx, fy = f_load
+        ax = (ax[0] - fx[0], ax[1] - fx[1], ax[2] - fx[2])
+        ay = (ay[0] - fy[0], ay[1] - fy[1], ay[2] - fy[2])
     azg = (ref["z_ref_d2"] + g, ref["z_ref_d3"], ref["z_ref_d4"])
     if not azg[0] > 0.0:
         raise ValueError(f"z_ref_d2 = {ref['z_ref_d2']!r} m/s²: the load would fall faster "
