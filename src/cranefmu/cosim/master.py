@@ -295,7 +295,7 @@ class _Run:
 
     def step_all(self, interrupt: _Interrupt, observers: Sequence[Observer]) -> None:
         """Every communication step from start to stop (raises CallFailed on failure)."""
-        h, t0, dec, n_steps = self.h, self.t0, self.system.decimation, self.n_steps
+        h, t0, n_steps = self.h, self.t0, self.n_steps
         timeout = self.system.step_timeout
         gauss_seidel = self.system.algorithm == "gauss-seidel"
         plan = [(self.slaves[n].do_step_call, self.slaves[n].fmu.component, self.slaves[n],
@@ -336,19 +336,24 @@ class _Run:
             if not gauss_seidel:
                 for g in all_gets:
                     g()
-            kk = k + 1
-            if kk % dec == 0 or kk == n_steps:
-                self._record(t0 + kk * h)
-            if notify is not None and kk % tick == 0:
-                for o in notify:
-                    o.steps_done(kk, t0 + kk * h)
-            if interrupt.flag:  # after recording: the step it stopped after is kept
-                self.t = t0 + kk * h
-                raise CallFailed(None, "interrupted", None, "interrupted (Ctrl-C)")
+            self._step_done(k + 1, tick, notify, interrupt)
+
+    def _step_done(self, kk: int, tick: int, notify: Sequence[Observer] | None,
+                   interrupt: _Interrupt) -> None:
+        """After system step ``kk`` (1-based): record, report progress, honour Ctrl-C."""
+        t = self.t0 + kk * self.h
+        if kk % self.system.decimation == 0 or kk == self.n_steps:
+            self._record(t)
+        if notify is not None and kk % tick == 0:
+            for o in notify:
+                o.steps_done(kk, t)
+        if interrupt.flag:  # after recording: the step it stopped after is kept
+            self.t = t
+            raise CallFailed(None, "interrupted", None, "interrupted (Ctrl-C)")
 
     def _step_multirate(self, interrupt: _Interrupt, observers: Sequence[Observer]) -> None:
         """:meth:`step_all` with instances of their own step (module docstring)."""
-        h, t0, dec, n_steps = self.h, self.t0, self.system.decimation, self.n_steps
+        h, t0, n_steps = self.h, self.t0, self.n_steps
         timeout = self.system.step_timeout
         gauss_seidel = self.system.algorithm == "gauss-seidel"
         plan = [(self.slaves[n].do_step_call, self.slaves[n].fmu.component, self.slaves[n],
@@ -389,15 +394,7 @@ class _Run:
                 for p in ending:
                     for g in p[4]:
                         g()
-            kk = k + 1
-            if kk % dec == 0 or kk == n_steps:
-                self._record(t0 + kk * h)
-            if notify is not None and kk % tick == 0:
-                for o in notify:
-                    o.steps_done(kk, t0 + kk * h)
-            if interrupt.flag:
-                self.t = t0 + kk * h
-                raise CallFailed(None, "interrupted", None, "interrupted (Ctrl-C)")
+            self._step_done(k + 1, tick, notify, interrupt)
 
     def close(self) -> None:
         for name in reversed(self.order):
