@@ -227,11 +227,20 @@ def test_gust_statistics() -> None:
 
 
 def test_gusts_do_not_change_sensor_noise() -> None:
-    a = run(CranePlantModel(**NOISY), 5)
-    b = CranePlantModel(**NOISY, gust_std=10.0)
-    assert b.sensors.rng.bit_generator.state == CranePlantModel(**NOISY).sensors.rng \
-        .bit_generator.state
-    assert len(run(b, 5)) == len(a)
+    """The gusts have their own generator: the noise drawn on the measurements (measured
+    minus true value) is the same sequence with and without them."""
+    def noise(plant: CranePlantModel) -> list[float]:
+        out = []
+        for k in range(50):
+            plant.step(k * H, H, *inputs(k * H))
+            out.append(plant.outputs()["y_trolley"] - plant.x[2])
+        return out
+
+    a = CranePlantModel(**NOISY)
+    b = CranePlantModel(**NOISY, gust_std=50.0, gust_tau=0.1)
+    na, nb = noise(a), noise(b)
+    assert nb == pytest.approx(na, abs=1e-15)
+    assert a.x[2] != b.x[2]  # while the gusts do move the crane
 
 
 @pytest.mark.parametrize(("kw", "words"), [
