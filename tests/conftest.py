@@ -147,3 +147,17 @@ def fmu_instance(fmu_extracted: dict[str, Path]) -> Iterator[Callable[..., FmuIn
     yield make
     for inst in opened:
         inst.free()
+
+
+@pytest.fixture(scope="session")
+def short_reference_run(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Results folder of ``cranefmu run sim_configs/reference_xyz.toml --stop 6`` (the load
+    starts moving at t = 1 s; at 6 s it is 1.5 m along x): results, metrics, plots and
+    report, written once per session."""
+    from cranefmu.cli import main
+
+    out = tmp_path_factory.mktemp("short_reference") / "run"
+    rc = main(["run", str(REPO / "sim_configs" / "reference_xyz.toml"), "--fmu-dir",
+               str(fmu_dir), "--out", str(out), "--stop", "6.0"])
+    assert rc == 0
+    return out
