@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from fmpy import read_model_description
 
-from cranefmu.analysis.report import write_run_report, write_sweep_report
+from cranefmu.analysis.report import refresh_run_report, write_run_report, write_sweep_report
 from cranefmu.cli import main
 from cranefmu.cosim.config import load_scenario
 from cranefmu.cosim.results import Results
@@ -154,9 +154,12 @@ def test_run_report_escapes_text_and_links_the_animation(short_reference_run: Pa
                                                          tmp_path: Path) -> None:
     out = tmp_path / "run"
     shutil.copytree(short_reference_run, out)
-    (out / "animation.gif").write_bytes(b"GIF89a")
     p = write_run_report(out, description="<script>alert('x')</script> & more",
                          limits={"no_such_metric": 1.0, "max_error_3d": 1e-9})
+    assert "animation" not in Page(p.read_text(encoding="utf-8")).ids
+    # An animation made later: the report is written again from its saved inputs.
+    (out / "animation.gif").write_bytes(b"GIF89a")
+    assert refresh_run_report(out) == p
     page = Page(p.read_text(encoding="utf-8"))
     _check_self_contained(page)
     assert "<script>alert('x')</script> & more" in "".join(page.text)
@@ -197,6 +200,10 @@ def test_failed_run_report_names_the_fmu_the_call_and_the_time(failed_run: Path,
     assert float(rows["max_error_3d"][1][0]["data-value"]) > 0
     assert "partial run" in "".join(page.text)
     assert len(page.imgs) == len(list((failed_run / "plots").glob("*.png"))) == 6
+
+
+def test_refresh_without_a_report_does_nothing(tmp_path: Path) -> None:
+    assert refresh_run_report(tmp_path) is None and not list(tmp_path.iterdir())
 
 
 def test_sweep_report_lists_variants_failures_and_plots(short_reference_run: Path,

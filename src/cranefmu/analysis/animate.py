@@ -215,7 +215,8 @@ class CraneAnimation:
         handles = [Line2D([], [], ls="--", color=REF_COLOR, lw=0.9, label="reference"),
                    Line2D([], [], color=TRACE_COLOR, lw=2.4, alpha=0.55, label="load trace"),
                    Line2D([], [], marker="o", ls="", color=LOAD_COLOR, label="load"),
-                   Line2D([], [], marker="s", ls="", color=TROLLEY_COLOR, label="trolley"),
+                   Line2D([], [], marker="s", ls="", color=TROLLEY_COLOR, mfc="none", mew=2.0,
+                          label="trolley"),
                    Line2D([], [], color=BRIDGE_COLOR, lw=3, label="bridge")]
         fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.93), ncol=5,
                    fontsize=8, frameon=False)
@@ -229,8 +230,10 @@ class CraneAnimation:
         self.trace_side = moving(ax_side, [], [], color=TRACE_COLOR, lw=2.4, alpha=0.55)
         self.rope_top = moving(ax_top, [], [], color="0.2", lw=1.0)
         self.rope_side = moving(ax_side, [], [], color="0.2", lw=1.0)
-        self.trolley_top = moving(ax_top, [], [], "s", color=TROLLEY_COLOR, ms=8)
-        self.trolley_side = moving(ax_side, [], [], "s", color=TROLLEY_COLOR, ms=8)
+        self.trolley_top = moving(ax_top, [], [], "s", color=TROLLEY_COLOR, ms=11, mfc="none",
+                                  mew=2.0)
+        self.trolley_side = moving(ax_side, [], [], "s", color=TROLLEY_COLOR, ms=11, mfc="none",
+                                   mew=2.0)
         self.ref_top = moving(ax_top, [], [], "x", color=REF_COLOR, ms=6)
         self.ref_side = moving(ax_side, [], [], "x", color=REF_COLOR, ms=6)
         self.load_top = moving(ax_top, [], [], "o", color=LOAD_COLOR, ms=7, mec=LOAD_COLOR)
@@ -424,18 +427,17 @@ def write_animation(results: Results, out: Path | str, *, fps: float = 20.0,
     anim = CraneAnimation(results, fps=fps, speed=speed, skew_factor=skew_factor, dpi=dpi)
     out.parent.mkdir(parents=True, exist_ok=True)
     frames = _progress(anim.frames(), anim.n_frames, progress)
-    tmp = out.with_name(out.name + ".part")
+    # Written under a temporary name (same suffix, for ffmpeg): an interrupted render
+    # never leaves a truncated file under the final name.
+    tmp = out.with_name(f"{out.stem}.part{suffix}")
     try:
         if suffix == ".gif":
             with open(tmp, "wb") as fh:
                 _write_gif(anim, fh, frames)
         else:
             assert ffmpeg is not None
-            _write_mp4(anim, tmp.with_suffix(".part.mp4"), frames, ffmpeg)
-            tmp.with_suffix(".part.mp4").replace(tmp)
+            _write_mp4(anim, tmp, frames, ffmpeg)
         tmp.replace(out)
     finally:
-        for p in (tmp, tmp.with_suffix(".part.mp4")):
-            if p.exists():
-                p.unlink()
+        tmp.unlink(missing_ok=True)
     return out

@@ -12,7 +12,9 @@ modelDescription.xml; the GUID recorded at run time is compared with the file's)
 (algorithm, order, step, start, stop, decimation, connections), the metrics against the
 config's limits (:func:`cranefmu.analysis.metrics.check_limits`), ``error.json`` when the
 run stopped early, a link to ``animation.gif`` / ``animation.mp4`` when there is one, and
-the figures of ``plots/``.
+the figures of ``plots/``. The scenario facts it needs beyond the results folder
+(description, limits, config) are kept in ``report.json`` next to it, so
+:func:`refresh_run_report` can write it again, e.g. after ``cranefmu animate``.
 
 Sweep report (``report.html`` in the sweep folder): counts and percentiles, one row per
 variant (varied values, metrics, status, limits met, error), the failed variants with
@@ -34,6 +36,8 @@ from ..cosim.results import Results
 from .metrics import METRIC_NAMES, check_limits, compute_metrics
 
 REPORT_HTML = "report.html"
+#: What a run report was written from (scenario facts not in the results folder).
+REPORT_INPUTS = "report.json"
 #: Animation files a run report links to, first found wins.
 ANIMATION_FILES = ("animation.mp4", "animation.gif")
 #: Captions of the figures of :func:`cranefmu.analysis.plots.make_plots`.
@@ -322,7 +326,19 @@ def write_run_report(out_dir: Path | str, *, description: str = "",
     parts.append(_figures(pngs))
     path = out / REPORT_HTML
     path.write_text(_page(title or f"cranefmu run: {name}", parts), encoding="utf-8")
+    (out / REPORT_INPUTS).write_text(json.dumps(
+        {"description": description, "limits": limits, "settle_time": settle_time,
+         "config": str(config) if config else None, "title": title}, indent=1) + "\n")
     return path
+
+
+def refresh_run_report(out_dir: Path | str) -> Path | None:
+    """Write the run report of ``out_dir`` again from the inputs it was written with (e.g.
+    to link an animation made later); None when the folder has no report."""
+    inputs = Path(out_dir) / REPORT_INPUTS
+    if not inputs.is_file() or not (Path(out_dir) / REPORT_HTML).is_file():
+        return None
+    return write_run_report(out_dir, **json.loads(inputs.read_text()))
 
 
 def write_sweep_report(out_dir: Path | str, records: Sequence[Mapping[str, Any]], *,
