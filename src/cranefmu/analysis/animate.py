@@ -164,7 +164,7 @@ class CraneAnimation:
             x_tr = xr + (xl - xr) * (0.5 + self.y_trolley / geo.l_bridge)
         self.x_trolley = x_tr
         self.skew = np.zeros(len(t)) if skew is None else skew
-        self.skew_factor = (auto_skew_factor(float(np.abs(self.skew).max()))
+        self.skew_factor = (auto_skew_factor(float(np.nanmax(np.abs(self.skew))))
                             if skew_factor is None else float(skew_factor))
         self._build(dpi)
 
@@ -182,8 +182,8 @@ class CraneAnimation:
         xs = [self.load[:, 0], self.x_trolley]
         if self.ref is not None:
             xs.append(self.ref[:, 0])
-        lo = min(float(np.min(x)) for x in xs)
-        hi = max(float(np.max(x)) for x in xs)
+        lo = min(float(np.nanmin(x)) for x in xs)
+        hi = max(float(np.nanmax(x)) for x in xs)
         margin = 0.3 * geo.l_bridge
         x_lo = max(lo - margin, geo.x_min - 0.5)
         x_hi = min(hi + margin, geo.x_max + 0.5)
@@ -195,7 +195,7 @@ class CraneAnimation:
         ax_top.set_aspect("equal", adjustable="box")
         ax_top.set_ylabel("y along the bridge [m]")
         ax_top.set_title(f"from above (bridge skew drawn ×{self.skew_factor:g})", fontsize=10)
-        z_low = min(-geo.l_rope_max, float(np.min(self.load[:, 2]))) - 0.4
+        z_low = min(-geo.l_rope_max, float(np.nanmin(self.load[:, 2]))) - 0.4
         ax_side.set_ylim(z_low, 0.9)
         ax_side.set_aspect("equal", adjustable="box")
         ax_side.set_ylabel("z up [m]")
