@@ -283,8 +283,7 @@ class CraneAnimation:
             self.ref_top.set_data([xr], [yr])
             self.ref_side.set_data([xr], [zr])
             e = (self.load[i] - self.ref[i]) * 1e3
-            text += (f"   |e| = {float(np.sqrt(e @ e)):7.3f} mm   (e_x, e_y, e_z) = "
-                     f"({e[0]:+.3f}, {e[1]:+.3f}, {e[2]:+.3f}) mm")
+            text += f"   tracking error |e| = {float(np.sqrt(e @ e)):.3f} mm"
         self.readout.set_text(text)
 
     def render(self, k: int) -> np.ndarray:
