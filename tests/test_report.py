@@ -13,7 +13,9 @@ from pathlib import Path
 
 import pytest
 from fmpy import read_model_description
+from PIL import Image
 
+from cranefmu import sweep as sw
 from cranefmu.analysis.report import refresh_run_report, write_run_report, write_sweep_report
 from cranefmu.cli import main
 from cranefmu.cosim.config import load_scenario
@@ -98,12 +100,9 @@ def _check_self_contained(page: Page) -> None:
 
 
 @pytest.fixture(scope="module")
-def reference_report(short_reference_run: Path, fmu_dir: Path, tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("report") / "run"
-    shutil.copytree(short_reference_run, out)
-    sc = load_scenario(REFERENCE, fmu_dir=fmu_dir)
-    return write_run_report(out, description=sc.description, limits=sc.metrics.limits,
-                            settle_time=sc.metrics.settle_time, config=REFERENCE)
+def reference_report(short_reference_run: Path) -> Path:
+    """The report ``cranefmu run`` wrote for the short reference run."""
+    return short_reference_run / "report.html"
 
 
 def test_run_report_has_every_metric_limit_figure_and_fmu(reference_report: Path,
@@ -180,12 +179,8 @@ def failed_run(fmu_dir: Path, tmp_path_factory) -> Path:
     return out
 
 
-def test_failed_run_report_names_the_fmu_the_call_and_the_time(failed_run: Path,
-                                                               fmu_dir: Path) -> None:
-    sc = load_scenario(REFERENCE, fmu_dir=fmu_dir)
-    p = write_run_report(failed_run, description=sc.description, limits=sc.metrics.limits,
-                         settle_time=sc.metrics.settle_time, config=REFERENCE)
-    page = Page(p.read_text(encoding="utf-8"))
+def test_failed_run_report_names_the_fmu_the_call_and_the_time(failed_run: Path) -> None:
+    page = Page((failed_run / "report.html").read_text(encoding="utf-8"))
     _check_self_contained(page)
     err = json.loads((failed_run / "error.json").read_text())
     r = Results.load(failed_run / "results.npz")
@@ -232,3 +227,52 @@ def test_sweep_report_lists_variants_failures_and_plots(short_reference_run: Pat
     assert list(failed) == ["r0000"] and "second line" in failed["r0000"][-1][1]
     assert {a["data-file"] for a in page.imgs} == {q.name for q in plots}
     assert [a["href"] for a in page.links if a["tag"] == "a"] == ["results.csv"]
+
+
+def test_cranefmu_animate_writes_the_gif_and_links_it_from_the_report(
+        short_reference_run: Path, tmp_path: Path, capsys) -> None:
+    d = tmp_path / "run"
+    shutil.copytree(short_reference_run, d)
+    assert "animation" not in Page((d / "report.html").read_text(encoding="utf-8")).ids
+    assert main(["animate", str(d), "--fps", "5", "--speed", "2"]) == 0
+    with Image.open(d / "animation.gif") as im:
+        assert im.n_frames == 16  # floor(6 s * 5 / 2) + 1
+    page = Page((d / "report.html").read_text(encoding="utf-8"))
+    assert [a["href"] for a in page.links if a["tag"] == "a"] == ["animation.gif"]
+    assert "Shared reference scenario" in "".join(page.text)  # written from its inputs
+    assert "animation.gif" in capsys.readouterr().out
+
+
+def test_cranefmu_animate_usage_errors_exit_2(short_reference_run: Path, tmp_path: Path,
+                                              monkeypatch, capsys) -> None:
+    assert main(["animate", str(tmp_path)]) == 2
+    assert "results.npz" in capsys.readouterr().err
+    monkeypatch.setenv("PATH", str(tmp_path))
+    assert main(["animate", str(short_reference_run), "--out", str(tmp_path / "a.mp4")]) == 2
+    assert "ffmpeg" in capsys.readouterr().err
+    assert main(["animate", str(short_reference_run), "--out", str(tmp_path / "a.gif"),
+                 "--fps", "0"]) == 2
+    assert "--fps" in capsys.readouterr().err
+
+
+def test_sweep_writes_its_report(tmp_path: Path, fmu_paths: dict[str, Path]) -> None:
+    from test_sweep import small_sweep
+
+    spec = small_sweep(tmp_path, fmu_paths["Drive"])
+    outcome = sw.run_sweep(spec, tmp_path / "out", workers=1, progress=False)
+    assert outcome.report == tmp_path / "out" / "report.html"
+    page = Page(outcome.report.read_text(encoding="utf-8"))
+    _check_self_contained(page)
+    rows = page.rows("variants")
+    assert sorted(rows) == sorted(outcome.records)
+    for vid, rec in outcome.records.items():
+        status = [c[1] for c in rows[vid] if "status-" in c[0].get("class", "")]
+        assert status == [rec["status"]]
+    failed = {vid for vid, r in outcome.records.items() if r["status"] != "ok"}
+    assert failed and set(page.rows("failed")) == failed
+    for vid in failed:
+        assert "dF_max" in page.rows("failed")[vid][-1][1]
+    embedded = {a["data-file"]: base64.b64decode(a["src"].split(",", 1)[1])
+                for a in page.imgs}
+    assert embedded == {p.name: p.read_bytes() for p in outcome.plots}
+    assert f"report: {outcome.report}" in sw.summary(spec, outcome)

@@ -25,7 +25,6 @@ grow with the run; MP4 frames are piped raw to ``ffmpeg`` when it is on ``PATH``
 from __future__ import annotations
 
 import math
-import os
 import shutil
 import struct
 import subprocess
@@ -40,6 +39,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from ..cosim.observers import interactive
 from ..cosim.results import Results
 from ..runtime.errors import CraneError
 from .metrics import bridge_skew
@@ -387,8 +387,8 @@ def _write_mp4(anim: CraneAnimation, out: Path, frames: Iterator[np.ndarray],
 def _progress(frames: Iterator[np.ndarray], total: int, enabled: bool) -> Iterator[np.ndarray]:
     from tqdm import tqdm
 
-    quiet = not enabled or not sys.stderr.isatty() or bool(os.environ.get("CI"))
-    with tqdm(frames, total=total, unit="frame", desc="animate", disable=quiet,
+    with tqdm(frames, total=total, unit="frame", desc="animate",
+              disable=not (enabled and interactive()),
               leave=False, file=sys.stderr) as bar:
         yield from bar
 

@@ -33,7 +33,8 @@ from pathlib import Path
 from typing import Any
 
 from ..cosim.results import Results
-from .metrics import METRIC_NAMES, check_limits, compute_metrics
+from ..cosim.scenario import LOWER_BOUNDS, METRIC_NAMES
+from .metrics import check_limits, compute_metrics
 
 REPORT_HTML = "report.html"
 #: What a run report was written from (scenario facts not in the results folder).
@@ -160,7 +161,7 @@ def _metrics_section(metrics: Mapping[str, Any], limits: Mapping[str, float],
         v = metrics.get(n)
         value = float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
         lim, ok = checks.get(n, (None, None))
-        bound = "≥" if n == "real_time_factor" else "≤"
+        bound = "≥" if n in LOWER_BOUNDS else "≤"
         rows.append([_Cell(f"<td><code>{_e(n)}</code></td>"), _value_cell(value, unit),
                      _DISPLAY.get(unit, (unit, 1))[0],
                      _Cell(f'<td class="num" data-limit="{_e(repr(float(lim)))}">{bound} '
@@ -182,7 +183,7 @@ def fmu_info(meta: Mapping[str, Any]) -> list[dict[str, str]]:
     """Per FMU of a run (``meta["fmus"]``): instance, model, GUID, FMI version, generation
     tool, description, path; read from the FMU's modelDescription.xml when the file is
     still there (``note`` says when its GUID differs from the one recorded at run time)."""
-    from ..cosim.master import read_model_description
+    from ..cosim.checks import read_model_description
 
     out = []
     for f in meta.get("fmus", []):
@@ -285,6 +286,13 @@ def write_run_report(out_dir: Path | str, *, description: str = "",
     npz = out / "results.npz"
     results = Results.load(npz) if npz.is_file() else None
     meta = results.meta if results is not None else {}
+    # Files older than results.npz belong to an earlier run into the same folder (e.g.
+    # plots kept by --no-plots): not shown.
+    t_run = npz.stat().st_mtime if npz.is_file() else 0.0
+
+    def current(p: Path) -> bool:
+        return p.is_file() and p.stat().st_mtime >= t_run
+
     error = None
     if (out / "error.json").is_file():
         error = json.loads((out / "error.json").read_text())
@@ -305,7 +313,7 @@ def write_run_report(out_dir: Path | str, *, description: str = "",
     if meta:
         parts += [_fmus_section(meta), _stepping_section(meta)]
     metrics: dict[str, Any] = {}
-    if (out / "metrics.json").is_file():
+    if current(out / "metrics.json"):
         metrics = json.loads((out / "metrics.json").read_text())
         heading = "Metrics"
     elif results is not None and len(results) > 1:
@@ -315,12 +323,12 @@ def write_run_report(out_dir: Path | str, *, description: str = "",
     else:
         heading = "Metrics (none: nothing was recorded)"
     parts.append(_metrics_section(metrics, limits, heading))
-    anim = next((out / a for a in ANIMATION_FILES if (out / a).is_file()), None)
+    anim = next((out / a for a in ANIMATION_FILES if current(out / a)), None)
     if anim is not None:
         parts.append(f'<h2>Animation</h2>\n<p><a id="animation" href="{_e(anim.name)}">'
                      f"{_e(anim.name)}</a> ({anim.stat().st_size / 1e6:.2g} MB, next to this "
                      "file)</p>")
-    pngs = sorted((out / "plots").glob("*.png"),
+    pngs = sorted(filter(current, (out / "plots").glob("*.png")),
                   key=lambda p: (list(FIGURE_CAPTIONS).index(p.name)
                                  if p.name in FIGURE_CAPTIONS else len(FIGURE_CAPTIONS), p.name))
     parts.append(_figures(pngs))
@@ -381,7 +389,7 @@ def write_sweep_report(out_dir: Path | str, records: Sequence[Mapping[str, Any]]
         parts.append(f"<pre>{_e(summary)}</pre>")
     if limits:
         parts.append("<p>limits of the base scenario: " + _e(", ".join(
-            f"{k} {'≥' if k == 'real_time_factor' else '≤'} {v:g} {metric_unit(k)}"
+            f"{k} {'≥' if k in LOWER_BOUNDS else '≤'} {v:g} {metric_unit(k)}"
             for k, v in limits.items())) + "</p>")
     failed = [r for r in records if r.get("status") != "ok"]
     if failed:

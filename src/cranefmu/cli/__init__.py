@@ -15,6 +15,7 @@ import sys
 from ..cosim.config import ConfigError
 from ..cosim.system import SystemDefinitionError
 from ..exitcodes import EXIT_CONFIG, EXIT_INTERRUPTED
+from .animate import add_animate_commands
 from .bench import add_bench_commands
 from .build import add_build_commands
 from .run import add_run_commands
@@ -29,6 +30,7 @@ def make_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     add_build_commands(sub)
     add_run_commands(sub)  # run, check, plot
+    add_animate_commands(sub)
     add_ssp_commands(sub)
     add_sweep_commands(sub)
     add_bench_commands(sub)

@@ -12,6 +12,7 @@ from typing import Any
 from ..analysis.metrics import check_limits, compute_metrics
 from ..cosim.master import CoSimulationError, check_system, simulate_system
 from ..cosim.results import Results
+from ..cosim.scenario import Scenario
 from ..exitcodes import EXIT_CONFIG, EXIT_INTERRUPTED, EXIT_OK, EXIT_SIM_FAILED
 from .options import add_scenario_options, load_scenario_args
 
@@ -59,6 +60,23 @@ def _write_metrics(path: Path, metrics: dict[str, Any]) -> None:
     path.write_text(json.dumps(clean, indent=2) + "\n")
 
 
+def _write_report(args: argparse.Namespace, scenario: Scenario, out: Path,
+                  results: Results | None) -> Path:
+    """``report.html`` of the run in ``out`` (after the animation, with ``--animate``)."""
+    from ..analysis.report import write_run_report
+
+    if args.animate and results is not None and len(results) > 1:
+        from ..analysis.animate import AnimationError, default_output, write_animation
+
+        try:
+            print(f"animation: {write_animation(results, default_output(out))}")
+        except AnimationError as exc:
+            print(f"cranefmu run: no animation: {exc}", file=sys.stderr)
+    return write_run_report(out, description=scenario.description,
+                            limits=scenario.metrics.limits,
+                            settle_time=scenario.metrics.settle_time, config=args.config)
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from ..analysis.plots import make_plots  # matplotlib: only for the commands that plot
 
@@ -78,6 +96,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"  partial results ({n} rows{last}) and error.json in {out}/", file=sys.stderr)
         if partial is not None and n > 1 and not args.no_plots:
             make_plots(partial, out / "plots", scenario.metrics.settle_time)
+        print(f"  report: {_write_report(args, scenario, out, partial)}", file=sys.stderr)
         return EXIT_INTERRUPTED if exc.interrupted else EXIT_SIM_FAILED
     metrics = compute_metrics(results, scenario)
     _write_metrics(out / "metrics.json", metrics)
@@ -87,8 +106,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
           f"{results.time[-1]:g} s, {results.meta['algorithm']} "
           f"({' -> '.join(results.meta['order'])})")
     print(summary_table(metrics, scenario.metrics.limits))
+    report = _write_report(args, scenario, out, results)
     print(f"results in {out}/ (results.csv, results.npz, metrics.json"
-          f"{', ' + str(len(plots)) + ' plots' if plots else ''})")
+          f"{', ' + str(len(plots)) + ' plots' if plots else ''}, {report.name})")
     failed = [n for n, _v, _l, ok in check_limits(metrics, scenario.metrics.limits) if not ok]
     if failed:
         print(f"limits not met: {', '.join(failed)}")
@@ -132,10 +152,13 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 def add_run_commands(sub: Any) -> None:
     """Add ``run``, ``check`` and ``plot`` to the sub-command parsers ``sub``."""
-    p = sub.add_parser("run", help="run a scenario: results, metrics and plots")
+    p = sub.add_parser("run", help="run a scenario: results, metrics, plots and report.html")
     add_scenario_options(p)
     p.add_argument("--out", default=None, help="output folder (default: results/<config stem>)")
     p.add_argument("--no-plots", action="store_true", help="skip the plots")
+    p.add_argument("--animate", action="store_true",
+                   help="also render the animation (as `cranefmu animate`, default options) "
+                        "and link it from report.html")
     p.set_defaults(func=_cmd_run)
     p = sub.add_parser("check", help="check a scenario config and its FMUs; run nothing")
     add_scenario_options(p)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from ..cosim.checks import read_model_description
@@ -27,11 +27,13 @@ class BaseInfo:
         params: instance name -> {parameter: base value} (FMU defaults overlaid with the
             config's values).
         units: instance name -> {parameter: unit}.
+        limits: The base scenario's metric limits (``[metrics.limits]``).
     """
 
     models: dict[str, str]
     params: dict[str, dict[str, Any]]
     units: dict[str, dict[str, str]]
+    limits: dict[str, float] = field(default_factory=dict)
 
     def instances(self, model: str) -> list[str]:
         """Instances of one model, in config order."""
@@ -64,7 +66,7 @@ def inspect_base(spec: SweepSpec) -> BaseInfo:
             us[v.name] = (v.unit or (v.declaredType.unit if v.declaredType else "") or "")
         ps.update(dict(f.parameters or {}))
         params[f.name], units[f.name] = ps, us
-    info = BaseInfo(models, params, units)
+    info = BaseInfo(models, params, units, dict(scenario.metrics.limits))
     for section, names in (("set", list(spec.fixed)), ("grid", [n for n, _ in spec.grid]),
                            ("random", [r.name for r in spec.random])):
         for name in names:

@@ -25,6 +25,7 @@ class SweepOutcome:
         skipped: Ids skipped because ``--resume`` found them finished.
         csv: Path of the table.
         plots: Paths of the plots written.
+        report: Path of ``report.html`` (:func:`cranefmu.analysis.report.write_sweep_report`).
     """
 
     out_dir: Path
@@ -33,6 +34,7 @@ class SweepOutcome:
     skipped: list[str]
     csv: Path
     plots: list[Path]
+    report: Path | None = None
 
 
 
@@ -179,4 +181,6 @@ def summary(spec: SweepSpec, outcome: SweepOutcome) -> str:
                          f"max {v.max():.4g}")
     lines.append(f"table: {outcome.csv}")
     lines += [f"plot: {p}" for p in outcome.plots]
+    if outcome.report is not None:
+        lines.append(f"report: {outcome.report}")
     return "\n".join(lines)

@@ -23,13 +23,14 @@ from typing import Any
 import numpy as np
 
 from ..analysis.metrics import compute_metrics
+from ..analysis.report import write_sweep_report
 from ..cosim.config import load_config
 from ..cosim.failure import CoSimulationError
 from ..cosim.master import simulate_system
 from ..cosim.observers import interactive
 from ..runtime.errors import CraneError
 from .mapping import BaseInfo, base_value, inspect_base, variant_parameters
-from .report import SweepOutcome, variable_units, write_plots, write_table
+from .report import SweepOutcome, summary, variable_units, write_plots, write_table
 from .spec import SweepFileError, SweepSpec, Variant, expand_variants
 
 RESULTS_JSONL = "results.jsonl"
@@ -187,7 +188,8 @@ def _iter_dask(tasks: Sequence[dict], address: str) -> Iterable[dict]:
 def run_sweep(spec: SweepSpec, out_dir: Path | str, *, workers: int | None = None,
               scheduler: str | None = None, resume: bool = False,
               progress: bool | None = None) -> SweepOutcome:
-    """Run every variant of ``spec``; write ``results.jsonl``, ``results.csv`` and plots.
+    """Run every variant of ``spec``; write ``results.jsonl``, ``results.csv``, the plots and
+    ``report.html``.
 
     Args:
         spec: The sweep (:func:`load_sweep`).
@@ -254,7 +256,12 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, *, workers: int | None = Non
     csv_path = write_table(records.values(), spec.variables, out_dir / RESULTS_CSV)
     plots = write_plots(spec, list(records.values()), out_dir,
                         variable_units(info, spec.variables))
-    return SweepOutcome(out_dir, records, ran, skipped, csv_path, plots)
+    outcome = SweepOutcome(out_dir, records, ran, skipped, csv_path, plots)
+    outcome.report = write_sweep_report(
+        out_dir, list(records.values()), variables=spec.variables, metric=spec.metric,
+        plots=plots, limits=info.limits, sweep=spec.path, base=spec.base,
+        summary=summary(spec, outcome), table=csv_path.name)
+    return outcome
 
 
 def _ends_with_newline(path: Path) -> bool:
