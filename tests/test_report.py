@@ -276,3 +276,21 @@ def test_sweep_writes_its_report(tmp_path: Path, fmu_paths: dict[str, Path]) -> 
                 for a in page.imgs}
     assert embedded == {p.name: p.read_bytes() for p in outcome.plots}
     assert f"report: {outcome.report}" in sw.summary(spec, outcome)
+
+
+@pytest.mark.slow
+def test_run_with_animate_links_it_and_a_later_run_drops_stale_files(fmu_dir: Path,
+                                                                     tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    args = ["run", str(REFERENCE), "--fmu-dir", str(fmu_dir), "--out", str(out), "--stop", "1"]
+    assert main([*args, "--animate"]) == 0
+    with Image.open(out / "animation.gif") as im:
+        assert im.n_frames == 21  # 1 s at 20 frames per second
+    page = Page((out / "report.html").read_text(encoding="utf-8"))
+    assert [a["href"] for a in page.links if a["tag"] == "a"] == ["animation.gif"]
+    assert len(page.imgs) == 6
+    # Run again into the same folder without plots and animation: the old ones stay on
+    # disk but are not reported as this run's.
+    assert main([*args, "--no-plots"]) == 0
+    page = Page((out / "report.html").read_text(encoding="utf-8"))
+    assert not page.imgs and "animation" not in page.ids
