@@ -7,7 +7,10 @@ from __future__ import annotations
 
 import base64
 import json
+import os
 import shutil
+import subprocess
+import sys
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -173,9 +176,14 @@ def failed_run(fmu_dir: Path, tmp_path_factory) -> Path:
     """The reference scenario on a runway ending at 4.2 m: the bridge (starting at 4 m)
     runs into the end and the plant's doStep fails."""
     out = tmp_path_factory.mktemp("failed") / "run"
-    rc = main(["run", str(REFERENCE), "--fmu-dir", str(fmu_dir), "--out", str(out),
-               "--stop", "6", "--set", "plant.x_max=4.2"])
-    assert rc == 1
+    # In a child process: pythonfmu's C++ layer may crash the process after repeated Python
+    # exceptions in FMUs (see tests/robust_script.py), and this run ends in one.
+    p = subprocess.run([sys.executable, "-m", "cranefmu", "run", str(REFERENCE), "--fmu-dir",
+                        str(fmu_dir), "--out", str(out), "--stop", "6",
+                        "--set", "plant.x_max=4.2"], capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 1, p.stderr
+    assert f"report: {out / 'report.html'}" in p.stderr
     return out
 
 
@@ -229,8 +237,16 @@ def test_sweep_report_lists_variants_failures_and_plots(short_reference_run: Pat
     assert [a["href"] for a in page.links if a["tag"] == "a"] == ["results.csv"]
 
 
+def _without_ffmpeg(monkeypatch: pytest.MonkeyPatch) -> None:
+    """PATH without any folder holding an ffmpeg: the default animation format is GIF."""
+    keep = [d for d in os.environ.get("PATH", "").split(os.pathsep)
+            if d and not (Path(d) / "ffmpeg").exists()]
+    monkeypatch.setenv("PATH", os.pathsep.join(keep))
+
+
 def test_cranefmu_animate_writes_the_gif_and_links_it_from_the_report(
-        short_reference_run: Path, tmp_path: Path, capsys) -> None:
+        short_reference_run: Path, tmp_path: Path, capsys, monkeypatch) -> None:
+    _without_ffmpeg(monkeypatch)
     d = tmp_path / "run"
     shutil.copytree(short_reference_run, d)
     assert "animation" not in Page((d / "report.html").read_text(encoding="utf-8")).ids
@@ -279,8 +295,9 @@ def test_sweep_writes_its_report(tmp_path: Path, fmu_paths: dict[str, Path]) -> 
 
 
 @pytest.mark.slow
-def test_run_with_animate_links_it_and_a_later_run_drops_stale_files(fmu_dir: Path,
-                                                                     tmp_path: Path) -> None:
+def test_run_with_animate_links_it_and_a_later_run_drops_stale_files(
+        fmu_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    _without_ffmpeg(monkeypatch)
     out = tmp_path / "run"
     args = ["run", str(REFERENCE), "--fmu-dir", str(fmu_dir), "--out", str(out), "--stop", "1"]
     assert main([*args, "--animate"]) == 0

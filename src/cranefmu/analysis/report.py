@@ -12,7 +12,8 @@ modelDescription.xml; the GUID recorded at run time is compared with the file's)
 (algorithm, order, step, start, stop, decimation, connections), the metrics against the
 config's limits (:func:`cranefmu.analysis.metrics.check_limits`), ``error.json`` when the
 run stopped early, a link to ``animation.gif`` / ``animation.mp4`` when there is one, and
-the figures of ``plots/``. The scenario facts it needs beyond the results folder
+the figures of ``plots/`` (plots, metrics and animations older than ``results.npz`` are
+left out: they are an earlier run's). The scenario facts it needs beyond the results folder
 (description, limits, config) are kept in ``report.json`` next to it, so
 :func:`refresh_run_report` can write it again, e.g. after ``cranefmu animate``.
 
