@@ -150,6 +150,7 @@ def test_run_report_has_every_metric_limit_figure_and_fmu(reference_report: Path
     assert stepping["algorithm"] == "gauss-seidel"
     text = "".join(page.text)
     assert "Shared reference scenario" in text and "error" not in page.ids
+    assert "m_load = 2100.0" in text and "friction_scale = 1.3" in text  # values set
 
 
 def test_run_report_escapes_text_and_links_the_animation(short_reference_run: Path,

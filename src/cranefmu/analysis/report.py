@@ -213,9 +213,17 @@ def _fmus_section(meta: Mapping[str, Any]) -> str:
              _Raw(f"<code>{_e(r['path'])}</code>"
                   + (f"<br><span class=\"fail\">{_e(r['note'])}</span>" if r["note"] else ""))]
             for r in fmu_info(meta)]
-    return "<h2>FMUs</h2>\n" + _table(["instance", "model", "GUID", "FMI version",
-                                       "generation tool", "description", "file"], rows,
-                                      "fmus")
+    sets = []
+    for f in meta.get("fmus", []):
+        params = f.get("parameters") or {}
+        if params:
+            sets.append(f"<details><summary>{_e(f.get('name', ''))}: "
+                        f"{len(params)} values set by the config</summary><pre>"
+                        + _e("\n".join(f"{k} = {v!r}" for k, v in params.items()))
+                        + "</pre></details>")
+    return ("<h2>FMUs</h2>\n" + _table(["instance", "model", "GUID", "FMI version",
+                                        "generation tool", "description", "file"], rows,
+                                       "fmus") + "".join(sets))
 
 
 def _stepping_section(meta: Mapping[str, Any]) -> str:
