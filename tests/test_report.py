@@ -174,27 +174,28 @@ def test_run_report_escapes_text_and_links_the_animation(short_reference_run: Pa
 
 @pytest.fixture(scope="module")
 def failed_run(fmu_dir: Path, tmp_path_factory) -> Path:
-    """The reference scenario on a runway ending at 4.2 m: the bridge (starting at 4 m)
+    """The reference scenario on a runway ending at 4.05 m: the bridge (starting at 4 m)
     runs into the end and the plant's doStep fails."""
     out = tmp_path_factory.mktemp("failed") / "run"
     # In a child process: pythonfmu's C++ layer may crash the process after repeated Python
     # exceptions in FMUs (see tests/robust_script.py), and this run ends in one.
     p = subprocess.run([sys.executable, "-m", "cranefmu", "run", str(REFERENCE), "--fmu-dir",
                         str(fmu_dir), "--out", str(out), "--stop", "6",
-                        "--set", "plant.x_max=4.2"], capture_output=True, text=True,
+                        "--set", "plant.x_max=4.05"], capture_output=True, text=True,
                        timeout=300)
     assert p.returncode == 1, p.stderr
     assert f"report: {out / 'report.html'}" in p.stderr
     return out
 
 
+@pytest.mark.slow
 def test_failed_run_report_names_the_fmu_the_call_and_the_time(failed_run: Path) -> None:
     page = Page((failed_run / "report.html").read_text(encoding="utf-8"))
     _check_self_contained(page)
     err = json.loads((failed_run / "error.json").read_text())
     r = Results.load(failed_run / "results.npz")
     # Independent: the failure is where the recorded bridge reaches the runway end.
-    assert r["plant.x_bridge_right"][-1] == pytest.approx(4.2, abs=2e-3)
+    assert r["plant.x_bridge_right"][-1] == pytest.approx(4.05, abs=2e-3)
     assert err["time"] == pytest.approx(r.time[-1])
     box = page.section("error")
     assert f"FMU plant (CranePlant), call fmi2DoStep, t = {err['time']:.6g} s" in box
