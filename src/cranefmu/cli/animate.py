@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from ..exitcodes import EXIT_CONFIG, EXIT_OK
+from .options import add_results_dir, results_file
 
 
 def _cmd_animate(args: argparse.Namespace) -> int:
@@ -16,10 +17,8 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     from ..cosim.results import Results
 
     d = Path(args.dir)
-    npz = d / "results.npz"
-    if not npz.is_file():
-        print(f"cranefmu animate: {npz} does not exist (run `cranefmu run` first)",
-              file=sys.stderr)
+    npz = results_file("animate", d)
+    if npz is None:
         return EXIT_CONFIG
     out = Path(args.out) if args.out else default_output(d)
     try:
@@ -53,7 +52,7 @@ def add_animate_commands(sub: Any) -> None:
                        "MP4 (needs ffmpeg on PATH): runway, bridge (skew exaggerated), "
                        "trolley, rope and load, the reference and the load's trace, time and "
                        "tracking error.")
-    p.add_argument("dir", help="folder written by `cranefmu run`")
+    add_results_dir(p)
     p.add_argument("--out", default=None,
                    help="output file, .gif or .mp4 (default: DIR/animation.mp4 when ffmpeg "
                         "is on PATH, else DIR/animation.gif)")

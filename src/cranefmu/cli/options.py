@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -70,3 +71,18 @@ def load_scenario_args(args: argparse.Namespace) -> Scenario:
     if args.stop is not None:
         overrides["stop"] = args.stop
     return load_scenario(Path(args.config), overrides or None, fmu_dir=args.fmu_dir)
+
+
+def add_results_dir(p: argparse.ArgumentParser) -> None:
+    """The positional results folder of a finished run."""
+    p.add_argument("dir", help="folder written by `cranefmu run`")
+
+
+def results_file(command: str, folder: str | Path) -> Path | None:
+    """``folder/results.npz``, or None after saying on stderr that it does not exist."""
+    npz = Path(folder) / "results.npz"
+    if not npz.is_file():
+        print(f"cranefmu {command}: {npz} does not exist (run `cranefmu run` first)",
+              file=sys.stderr)
+        return None
+    return npz

@@ -14,7 +14,7 @@ from ..cosim.master import CoSimulationError, check_system, simulate_system
 from ..cosim.results import Results
 from ..cosim.scenario import Scenario
 from ..exitcodes import EXIT_CONFIG, EXIT_INTERRUPTED, EXIT_OK, EXIT_SIM_FAILED
-from .options import add_scenario_options, load_scenario_args
+from .options import add_results_dir, add_scenario_options, load_scenario_args, results_file
 
 
 def _fmt(v: Any) -> str:
@@ -136,10 +136,8 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     from ..analysis.plots import make_plots
 
     d = Path(args.dir)
-    npz = d / "results.npz"
-    if not npz.is_file():
-        print(f"cranefmu plot: {npz} does not exist (run `cranefmu run` first)",
-              file=sys.stderr)
+    npz = results_file("plot", d)
+    if npz is None:
         return EXIT_CONFIG
     settle = None
     if (d / "metrics.json").is_file():
@@ -164,5 +162,5 @@ def add_run_commands(sub: Any) -> None:
     add_scenario_options(p)
     p.set_defaults(func=_cmd_check)
     p = sub.add_parser("plot", help="redraw the plots of a results folder")
-    p.add_argument("dir", help="folder written by `cranefmu run`")
+    add_results_dir(p)
     p.set_defaults(func=_cmd_plot)
