@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -191,6 +192,12 @@ def test_patching_is_idempotent(fmu_paths) -> None:
     assert len(b.find("ModelStructure").find("Outputs")) == 1
     assert b.get("description") == a.get("description")
     assert b.find("DefaultExperiment").attrib == a.find("DefaultExperiment").attrib
+
+
+def test_the_pythonfmu_pin_of_the_project_is_the_version_the_build_requires() -> None:
+    pyproject = (Path(__file__).resolve().parents[1] / "pyproject.toml").read_text()
+    pins = re.findall(r'"pythonfmu\s*([=<>!~]=?)\s*([^"]+)"', pyproject)
+    assert pins == [("==", build.PYTHONFMU_VERSION)]
 
 
 def test_build_refuses_another_pythonfmu(monkeypatch, tmp_path: Path) -> None:

@@ -33,6 +33,7 @@ def _cli(*args: str, timeout: float = 120, **kw) -> subprocess.CompletedProcess:
                           text=True, timeout=timeout, cwd=kw.pop("cwd", None), **kw)
 
 
+@pytest.mark.slow
 def test_run_short_reference_scenario_writes_everything(fmu_dir, tmp_path, capsys) -> None:
     out = tmp_path / "ref"
     rc = main(["run", str(CONFIGS / "reference_xyz.toml"), "--fmu-dir", str(fmu_dir),
@@ -114,6 +115,7 @@ def test_bad_config_in_a_real_process_exits_2_without_traceback(fmu_dir, tmp_pat
     assert "Traceback" not in p.stderr
 
 
+@pytest.mark.slow
 def test_usage_errors_exit_2(tmp_path) -> None:
     assert _cli("run").returncode == 2
     p = _cli("run", str(tmp_path / "missing.toml"))

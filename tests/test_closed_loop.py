@@ -77,6 +77,7 @@ def _check(m: dict[str, float]) -> None:
     assert m["max_error"] <= 4e-3, m
 
 
+@pytest.mark.slow
 def test_reference_scenario_accuracy(fmu_paths: dict[str, Path]) -> None:
     """The paper's Fig. 3 path: 3-D motion with hoisting, 2100 kg, mismatch and noise."""
     r = _run(fmu_paths, REFERENCE_PATH,
@@ -93,6 +94,7 @@ def test_reference_scenario_accuracy(fmu_paths: dict[str, Path]) -> None:
     assert abs(r["ctrl.m_load_hat"][-1] - 2100.0) < 50.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("m_load", "rope"), [(100.0, 0.5), (5100.0, 5.0)])
 def test_scheduling_range_corners(fmu_paths: dict[str, Path], m_load: float,
                                   rope: float) -> None:

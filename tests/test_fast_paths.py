@@ -1,8 +1,8 @@
 """The hot paths written out on floats agree with the general implementations.
 
 The controller's state transformation uses order-2 derivative rules on floats instead of
-:class:`cranefmu.runtime.control.jets.Jet` objects (speed, issue 7); here it is compared with the
-same transformation written with jets (an independent implementation of the derivative
+the ``Jet`` objects of ``tests/jets.py`` (for speed); here it is compared with the same
+transformation written with jets (an independent implementation of the derivative
 rules, itself checked against sympy in ``test_feedforward.py``).
 """
 

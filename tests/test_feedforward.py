@@ -36,6 +36,7 @@ G = 9.81
 
 # -- jets ---------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_jets_match_symbolic_derivatives() -> None:
     """Derivatives 0..4 of a composite expression equal sympy's, at a point."""
     t = sp.symbols("t")
@@ -130,7 +131,7 @@ def test_state_transformation_reduces_to_eq24_for_small_accelerations() -> None:
             for e, li in zip((exact.d0, exact.d1, exact.d2), (lin.d0, lin.d1, lin.d2),
                              strict=True):
                 assert e == pytest.approx(li, rel=1e-5, abs=1e-9)
-    # The trolley leads the load by l/g * acceleration, the angle is -a/g (paper-notes).
+    # The trolley leads the load by l/g * acceleration, the angle is -a/g.
     assert ds.y_k.d0 - ref["y_ref"] == pytest.approx(rope / G * ref["y_ref_d2"], rel=1e-5)
     assert ds.phi_y.d0 == pytest.approx(-ref["y_ref_d2"] / G, rel=1e-5)
     assert ds.l.d0 == pytest.approx(rope, rel=1e-5)

@@ -88,6 +88,7 @@ def _load_error(a: Any, b: Any, b_offset: int) -> np.ndarray:
     return np.sqrt(sum((a[c] - b[c][b_offset:]) ** 2 for c in LOAD))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("config", ["reference_xyz", "drive_swap"])
 def test_libcosim_runs_the_crane_like_the_master(fmu_dir: Path, tmp_path: Path,
                                                  config: str) -> None:

@@ -95,6 +95,7 @@ def test_hessian_21() -> None:
     assert all(zero(e) for e in (hess - expected))
 
 
+@pytest.mark.slow
 def test_closed_loop_energy_decreases_by_injected_damping() -> None:
     # Design model (13) with V and u = u_ev + u_di, constant set point q_d:
     # dH_d/dt = -K_d (G^T M_d^-1 p)^2 exactly (the passive output of eq. 6).

@@ -54,6 +54,7 @@ def zero_crossing_period(t: np.ndarray, s: np.ndarray) -> float:
 
 # -- equations of motion ----------------------------------------------------------------
 
+@pytest.mark.slow
 def test_equations_match_sympy_lagrange() -> None:
     spec = importlib.util.spec_from_file_location("derive_plant",
                                                   REPO / "scripts" / "derive_plant.py")
@@ -83,6 +84,7 @@ def test_equations_match_sympy_lagrange() -> None:
                                                       plant.m_l).T)
 
 
+@pytest.mark.slow
 def test_energy_conserved_3d_swing_60s() -> None:
     # Friction-free bridge yaw (skew) is a free mode that the swing slowly excites.
     plant = CranePlantModel(friction_scale=0.0, phi_x0=0.12, phi_y0=-0.08, l_rope0=3.0,

@@ -183,6 +183,7 @@ def _write(tree: dict[str, Any], folder: Path, name: str) -> Path:
     return cfg
 
 
+@pytest.mark.slow
 @seed(20261214)
 @settings(max_examples=40, deadline=None, derandomize=False, database=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
@@ -198,6 +199,7 @@ def test_mutated_configs_are_checked_or_refused_cleanly(fmu_dir, case) -> None:
             assert ": ok" in proc.stdout
 
 
+@pytest.mark.slow
 @seed(7)
 @settings(max_examples=6, deadline=None, derandomize=False, database=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])

@@ -133,6 +133,7 @@ def test_plant_rope_speed_command_below_the_hook_limit_is_an_error(fmu_extracted
     assert out.status(8) == 0 and out.status(9) == 0
 
 
+@pytest.mark.slow
 def test_controller_refuses_nonfinite_on_every_input(fmu_extracted) -> None:
     cases = [(v.name, x) for v in CONTROLLER_INPUTS for x in NONFINITE]
     fresh = [{"op": "new", "inst": "fresh", "fmu": "CraneController"},

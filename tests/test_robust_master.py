@@ -116,6 +116,7 @@ def test_refused_initialisation_stops_the_run(fmu_paths, tmp_path) -> None:
     assert rep["partial_rows"] == 0 and rep["after"] == "ok" and rep["returncode"] == 0
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_cranefmu_run_with_exit_130_and_partial_results(fmu_dir, tmp_path) -> None:
     out = tmp_path / "run"
     proc = subprocess.Popen(

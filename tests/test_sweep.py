@@ -302,6 +302,7 @@ def check_small_sweep(outcome: sw.SweepOutcome, in_workers: bool = True) -> None
     assert all(p.stat().st_size > 1000 for p in outcome.plots)
 
 
+@pytest.mark.slow
 def test_small_sweep_with_two_workers_failure_and_resume(tmp_path: Path,
                                                          fmu_paths: dict[str, Path]) -> None:
     spec = small_sweep(tmp_path, fmu_paths["Drive"])
@@ -402,6 +403,7 @@ class Crasher(Fmi2Slave):
 '''
 
 
+@pytest.mark.slow
 def test_a_variant_that_kills_its_worker_fails_alone(tmp_path: Path) -> None:
     import subprocess
     import sys

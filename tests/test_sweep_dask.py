@@ -7,11 +7,13 @@ import os
 from pathlib import Path
 
 import distributed
+import pytest
 
 from cranefmu import sweep as sw
 from test_sweep import check_small_sweep, small_sweep  # tests/ is on sys.path under pytest
 
 
+@pytest.mark.slow
 def test_small_sweep_on_a_dask_local_cluster(tmp_path: Path,
                                              fmu_paths: dict[str, Path]) -> None:
     spec = small_sweep(tmp_path, fmu_paths["Drive"])

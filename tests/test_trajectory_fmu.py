@@ -67,6 +67,7 @@ def _assert_matches_planner(res: np.ndarray, traj: Trajectory) -> None:
         assert np.allclose(res[name], want, rtol=1e-9, atol=1e-9), name
 
 
+@pytest.mark.slow
 def test_default_path_is_the_reference_scenario(fmu_paths, tmp_path) -> None:
     res, report = _simulate(fmu_paths["CraneTrajectory"], tmp_path,
                             stop_time=32.0, step_size=1e-3, output_interval=1e-3)

@@ -1,9 +1,9 @@
 """Tracking metrics of a crane co-simulation (what ``metrics.json`` holds).
 
-Variables are found by name in any instance (names of ``shared/interface.md``); a metric
-whose variables were not recorded is left out. With ``e(t) = p_load(t) − p_ref(t)``
-(``p_load = (x_load, y_load, z_load)`` true load position of the plant, ``p_ref =
-(x_ref, y_ref, z_ref)`` of the trajectory, m):
+Variables are found by name in any instance (the FMU interface contract's names,
+docs/interface.md); a metric whose variables were not recorded is left out. With
+``e(t) = p_load(t) − p_ref(t)`` (``p_load = (x_load, y_load, z_load)`` true load position of
+the plant, ``p_ref = (x_ref, y_ref, z_ref)`` of the trajectory, m):
 
 * ``max_error_3d = max_t |e|``, ``rms_error_3d = sqrt(mean_t |e|²)``, ``max_error_a =
   max_t |e_a|`` for a = x, y, z (m).

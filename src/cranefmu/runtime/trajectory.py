@@ -12,8 +12,8 @@ one time law for all three axes::
 the degree-9 polynomial with ``s(0) = 0``, ``s(1) = 1`` and ``s^(k)(0) = s^(k)(1) = 0`` for
 ``k = 1..4``. Every derivative up to order four is therefore zero at the waypoints and the
 reference is C4-continuous, which the controller's inverse dynamics needs (the linearised
-flat-output relation ``F_k = (m_k + m_l) y_l'' + m_k (l_s/g) y_l'''' + F_r``; see
-paper-notes.md on eq. (24)).
+flat-output relation ``F_k = (m_k + m_l) y_l'' + m_k (l_s/g) y_l'''' + F_r``: the paper's
+eq. (24) with its typo corrected, see :mod:`.control.feedforward`).
 
 The peak of ``|p_a^(k)|`` on a segment is ``c_k |D_a| / T^k`` with ``c_k = max |s^(k)|`` on
 ``[0, 1]`` (``c_1 = 315/128``, ``c_2 ≈ 9.372``, ``c_3 = 78.75``, ``c_4 ≈ 622.5``), so the

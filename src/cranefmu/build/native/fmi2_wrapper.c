@@ -19,7 +19,7 @@
  *     the return value and in the status passed to the logger. The instance can then be
  *     terminated, reset, restored from a saved FMU state or freed, as FMI allows after
  *     fmi2Error.
- * Compile-time definitions (set by cranefmu.build): CRANEFMU_FINALIZE_DELTA (see
+ * Compile-time definitions (set by cranefmu.build.native): CRANEFMU_FINALIZE_DELTA (see
  * release_py_state), and from sysconfig CRANEFMU_LIBPYTHON (absolute
  * path of the build machine's shared libpython), CRANEFMU_LIBPYTHON_SONAME (its soname, tried
  * second so that the same Python installed elsewhere on the library path also works).
@@ -107,12 +107,13 @@ static void start_python(void) {
 }
 
 #ifdef CRANEFMU_FINALIZE_DELTA
-/* pythonfmu 0.7.0 keeps its interpreter state in a global std::shared_ptr whose destructor
+/* pythonfmu (the version the build requires, PYTHONFMU_VERSION in
+ * src/cranefmu/runtime/fmus/base.py: 0.7.0) keeps its interpreter state in a global std::shared_ptr whose destructor
  * runs at exit (atexit); afterwards its ELF destructor resets that destroyed shared_ptr
  * again, a double free that corrupts the heap of every host that used a numpy model (seen
  * as "free(): corrupted unsorted chunks" in libgfortran at exit). Calling pythonfmu's own
  * finalizePythonInterpreter() first empties the shared_ptr, so both later resets do nothing.
- * The function is not exported; cranefmu.build reads its offset from fmi2Instantiate out of
+ * The function is not exported; cranefmu.build.native reads its offset from fmi2Instantiate out of
  * the binary's symbol table. */
 static void release_py_state(void) {
     if (p_fmi2Instantiate == NULL) return;

@@ -44,7 +44,8 @@ In the reference scenario the true skew stays below 0.1 mm (``scripts/closed_loo
 with the skew observer switched off it is ~10 mm with 2.5x friction on one drive
 (``tests/test_controller.py``).
 
-Sign conventions and frames are the interface contract's (``shared/interface.md``).
+Sign conventions and frames are those of the FMU interface contract (every variable with
+its unit: docs/interface.md; the frame: docs/using-the-fmus.md).
 Timing: in :meth:`CraneController.step` the inputs are those valid at ``t + h``; the
 result is applied from ``t + h`` on, without any internal delay.
 """

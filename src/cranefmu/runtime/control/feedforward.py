@@ -17,10 +17,10 @@ force on the load is along the rope and Newton's law for the load,
 
 (angles as in the interface contract: ``x_l = x_k + l sinφ_x cosφ_y``, ``y_l = y_k + l sinφ_y``,
 ``z_l = −l cosφ_x cosφ_y``). Rates and accelerations of these follow from the chain and quotient
-rules to second order (the order-2 case of the jet arithmetic of :mod:`.jets`, written out
+rules to second order (the order-2 case of the jet arithmetic of tests/jets.py, written out
 on floats); they need the load derivatives up to order four, which is why the planner
 delivers them. The linearised, constant-rope form is the paper's eq. (24) (with the typo
-``ẍ → ÿ`` corrected, paper-notes).
+``ẍ → ÿ`` corrected).
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ class DesiredState(NamedTuple):
 
 # Order-2 derivative rules on triples ``(f, f', f'')`` of floats (value, rate, acceleration).
 # Plain float arithmetic: about ten times cheaper than Jet objects (profiled), and this runs
-# at every controller sample. ``tests/test_fast_paths.py`` checks them against :mod:`.jets`.
+# at every controller sample. ``tests/test_fast_paths.py`` checks them against tests/jets.py.
 _D2 = tuple[float, float, float]
 
 
@@ -161,7 +161,7 @@ def state_transformation_linear(y_l: float, y_l_d1: float, y_l_d2: float, y_l_d3
     """Paper eq. (24), linearised, constant rope length (one axis; the same for x and y).
 
     ``y_k,d = y_l,d + (l_s/g) ÿ_l,d``, ``φ_d = −ÿ_l,d / g`` and their derivatives
-    (the paper writes ``ẍ`` in the angle: a typo, paper-notes).
+    (the paper writes ``ẍ`` in the angle, a typo).
 
     Args:
         y_l, y_l_d1 … y_l_d4: desired load position (m) and derivatives (m/s … m/s⁴).
@@ -206,7 +206,7 @@ def inverse_dynamics_x(m_b: float, m_k: float, m_l: float, x_k_dd: float,
 
 def inverse_dynamics_linear(m_k: float, m_l: float, l_s: float, y_l_dd: float,
                             y_l_d4: float, g: float = 9.81) -> float:
-    """Linearised inverse dynamics from the flat output (paper-notes, from eqs. 1 and 24), N.
+    """Linearised inverse dynamics from the flat output (from eqs. 1 and 24), N.
 
     ``F = (m_k + m_l) ÿ_l,d + m_k (l_s/g) y_l,d⁽⁴⁾`` (constant rope, small angles).
 
@@ -249,7 +249,7 @@ def u_ff(model: AxisModel, gains: PbcGains, q1d: AxisTrajectory, q2d: AxisTrajec
     """PBC feedforward u_FF (N): minus the IDA-PBC law (eqs. 22, 23) on the desired trajectory.
 
     ``u_FF = −u_PBC(q_d, q̇_d; q_d)``, so ``u_PBC + u_FF`` vanishes when the plant follows the
-    desired trolley position and rope angle exactly (paper §5, paper-notes): then only
+    desired trolley position and rope angle exactly (paper §5): then only
     ``u_ID + u_FFC`` act, and around the trajectory the feedback acts on the errors
     ``q − q_d``, ``q̇ − q̇_d`` (the closed loop of :func:`.pbc.linearised_axis_closed_loop`).
 

@@ -17,7 +17,7 @@ initialisation, NaN/inf input checks and the inputs' plausible ranges (``VarSpec
 raising through the C layer, and FMU state including the model's hidden state.
 
 FMI status a user sees (Linux FMUs built with the native wrapper, see
-``cranefmu/native/fmi2_wrapper.c``; pythonfmu's own status in brackets, which is what
+``cranefmu/build/native/fmi2_wrapper.c``; pythonfmu's own status in brackets, which is what
 the win64 binary and FMUs built without a C compiler report):
 
 ===============================================  ===========================================
@@ -190,7 +190,7 @@ class CraneSlave(Fmi2Slave):
 
     def _init_fast_paths(self) -> None:
         """Tables for the per-step calls (pythonfmu calls a getter/setter closure per
-        variable, which costs more than the models at 33 inputs; profiled, issue 7).
+        variable, which costs more than the models at 33 inputs; profiled).
 
         Every Real variable registered here reads as the attribute of its name (outputs
         once initialised, see :meth:`_output_getter`), and every input writes as one;
