@@ -183,17 +183,14 @@ def apply_overrides(tree: dict[str, Any], overrides: Mapping[str, Any]) -> dict[
         if not isinstance(key, str) or not key:
             raise ValueError(f"override key {key!r} must be a non-empty string")
         parts = key.split(".")
-        if parts[0] in _TOP_KEYS:
-            _set_path(out, parts, value)
-        elif len(parts) == 1 and key in SIMULATION_KEYS:
-            _set_path(out, ["simulation", key], value)
-        elif len(parts) == 2:
+        if is_parameter_override(key):
             _set_path(out, ["fmus", parts[0], "parameters", parts[1]], value)
-        else:
-            raise ValueError(
-                f"override {key!r}: expected 'instance.parameter', a simulation key "
-                f"({', '.join(SIMULATION_KEYS)}) or a dotted path starting with one of "
-                f"{', '.join(_TOP_KEYS)}")
+        elif parts[0] in _TOP_KEYS:
+            _set_path(out, parts, value)
+        elif key in SIMULATION_KEYS:
+            _set_path(out, ["simulation", key], value)
+        else:  # fmu_dir: not part of the tree
+            raise ValueError(f"override {key!r}: pass it as load_config's fmu_dir")
     return out
 
 

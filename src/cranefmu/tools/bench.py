@@ -7,8 +7,10 @@ Measured in one run, for a scenario config (default ``sim_configs/reference_xyz.
   bindings as the master calls them.
 * **master overhead**: ``(T_wall - T_fmu) / T_wall``, where ``T_fmu`` is the time spent inside
   every FMI call (instantiate ... free) and ``T_wall`` the wall time of
-  :func:`cranefmu.cosim.master.simulate_system`. The timing wrappers' own cost is measured against
-  an empty callable and removed from ``T_wall``.
+  :func:`cranefmu.cosim.master.simulate_system`. The calls are timed through the master's
+  slave-factory hook (:func:`timed_slave_factory`: a Slave subclass whose ctypes entry points
+  are wrapped); the wrappers' own cost is measured against an empty callable and removed
+  from ``T_wall``.
 * **real-time factor** ``RTF = simulated time / wall time`` at each communication step asked
   for (default 1 ms and 5 ms), without timing wrappers.
 * **libcosimpy**: the same system run by libcosim (through :mod:`cranefmu.cosim.osp` when
@@ -32,7 +34,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 from ..build.bundle import ENTRY_PRELUDE
 from ..cosim.master import FmuSpec, Slave, System, read_model_description, simulate_system
@@ -362,7 +364,7 @@ def profile_run(system: System, top: int = 20) -> str:
 def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bool = True,
           libcosim: bool = True, sweep: bool = True, profile: bool = False,
           fmu_dir: Path | None = None, sweep_variants: int = 12, sweep_stop: float = 16.0,
-          out: Any = sys.stdout) -> dict[str, Any]:
+          out: TextIO = sys.stdout) -> dict[str, Any]:
     """Run every measurement and print the figures; return them as a dict.
 
     Times are CPU times unless called wall times: on a shared machine the wall time
