@@ -79,7 +79,8 @@ REF = [f"trajectory.{a}_ref" for a in "xyz"]
 CRANE_STOP = 5.0
 #: |libcosim - master| of the 3-D load position. Jacobi vs Jacobi: the same arithmetic
 #: (5e-15 m measured). Gauss-Seidel: the master removes the extra step of delay of the
-#: Jacobi loop; measured 4e-6 m over this window and 1.7e-5 m over the full 32 s.
+#: Jacobi loop; measured 3.9e-6 m over this window and 5.7e-6 m over the full 32 s
+#: (scripts/compare_libcosim.py).
 TOL_JACOBI = 1e-9
 TOL_GAUSS_SEIDEL = 1e-4
 

@@ -60,7 +60,6 @@ def available_fmus() -> list[str]:
     return [n for n, m in FMU_MODULES.items() if (RUNTIME_DIR / "fmus" / f"{m}.py").exists()]
 
 
-
 def check_pythonfmu() -> None:
     """Refuse to build with another pythonfmu than :data:`PYTHONFMU_VERSION`.
 

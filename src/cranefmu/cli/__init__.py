@@ -21,10 +21,16 @@ from .run import add_run_commands
 from .ssp import add_ssp_commands
 from .sweep import add_sweep_commands
 
+#: What ``cranefmu --help`` says first.
+DESCRIPTION = """The cranefmu command line: build the FMUs, run, check and plot scenarios, export
+SSP archives, parameter sweeps and benchmarks.
+
+Exit codes: 0 ok, 1 simulation failure, 2 bad config or usage, 130 interrupted (Ctrl-C)."""
+
 
 def make_parser() -> argparse.ArgumentParser:
     """The argument parser of every sub-command."""
-    parser = argparse.ArgumentParser(prog="cranefmu", description=__doc__,
+    parser = argparse.ArgumentParser(prog="cranefmu", description=DESCRIPTION,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     add_build_commands(sub)

@@ -47,7 +47,6 @@ class CoSimulationError(CraneError):
                 "time": self.time, "log": self.log, "interrupted": self.interrupted}
 
 
-
 def write_outputs(results: Results, out_dir: Path, error: CoSimulationError | None = None
                   ) -> None:
     """Write results.csv, results.npz and (on failure) error.json into ``out_dir``."""
@@ -59,7 +58,6 @@ def write_outputs(results: Results, out_dir: Path, error: CoSimulationError | No
         err.write_text(json.dumps(error.report(), indent=2) + "\n")
     elif err.exists():
         err.unlink()
-
 
 
 def make_failure(exc: CallFailed, t: float, initialising: bool,

@@ -88,7 +88,6 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-
 class _Interrupt:
     """SIGINT handler that sets a flag, so Ctrl-C never raises inside an FMU's own code."""
 
@@ -114,8 +113,6 @@ class _Interrupt:
     def __exit__(self, *exc: Any) -> None:
         if self.installed:
             signal.signal(signal.SIGINT, self._old)
-
-
 
 
 class _Run:

@@ -77,7 +77,6 @@ def extracted_folder(path: str) -> str:
     return folder
 
 
-
 #: Instance name -> its log. fmpy's logger proxy (which formats the variadic message) keeps
 #: one Python logger per process, so one logger serves every instance and dispatches on the
 #: instance name (names are unique within a run; runs in parallel threads are not supported).

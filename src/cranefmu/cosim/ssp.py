@@ -593,7 +593,7 @@ def load_ssp(path: Path | str, *, extract_to: Path | str | None = None) -> Syste
 
 def load_ssp_scenario(path: Path | str, *, extract_to: Path | str | None = None
                       ) -> Scenario:
-    """An SSP archive as a :class:`cranefmu.cosim.config.Scenario`: :func:`load_ssp` plus the
+    """An SSP archive as a :class:`~cranefmu.cosim.scenario.Scenario`: :func:`load_ssp` plus the
     metric settings (settle time, limits) that ``export-ssp`` keeps in the archive.
 
     Raises:

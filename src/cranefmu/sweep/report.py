@@ -16,7 +16,7 @@ from .spec import DERIVED_VARIABLES, SweepSpec
 
 @dataclass
 class SweepOutcome:
-    """What :func:`run_sweep` did.
+    """What :func:`~cranefmu.sweep.runner.run_sweep` did.
 
     Attributes:
         out_dir: The output folder.
@@ -33,7 +33,6 @@ class SweepOutcome:
     skipped: list[str]
     csv: Path
     plots: list[Path]
-
 
 
 def write_table(records: Iterable[Mapping[str, Any]], variables: Sequence[str],
@@ -83,7 +82,7 @@ def write_plots(spec: SweepSpec, records: Sequence[Mapping[str, Any]], out_dir: 
 
     Args:
         spec: The sweep.
-        records: Result records (:func:`run_variant`).
+        records: Result records (:func:`~cranefmu.sweep.runner.run_variant`).
         out_dir: Folder of the PNG files.
         units: Variable -> unit for the axis labels.
     """

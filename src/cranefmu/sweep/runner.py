@@ -183,14 +183,13 @@ def _iter_dask(tasks: Sequence[dict], address: str) -> Iterable[dict]:
                 yield _crashed(futs[fut], f"{type(exc).__name__}: {exc}")
 
 
-
 def run_sweep(spec: SweepSpec, out_dir: Path | str, *, workers: int | None = None,
               scheduler: str | None = None, resume: bool = False,
               progress: bool | None = None) -> SweepOutcome:
     """Run every variant of ``spec``; write ``results.jsonl``, ``results.csv`` and plots.
 
     Args:
-        spec: The sweep (:func:`load_sweep`).
+        spec: The sweep (:func:`~cranefmu.sweep.spec.load_sweep`).
         out_dir: Output folder (created).
         workers: Local worker processes (default: CPU count, at most the number of variants).
         scheduler: Address of a Dask scheduler; when given, variants run there instead.

@@ -54,6 +54,7 @@ at its base value (ids ``r0000`` …); with ``"product"`` every sample runs at e
 (ids ``g0000r0000`` …). Sample ``i`` is drawn from ``numpy.random.default_rng([seed, i])``,
 so it does not depend on the number of samples, and a truncated normal is drawn by
 rejection.
+
 The file is checked with the scenario config's typed readers
 (:class:`cranefmu.cosim.config.Checker`); every error names the key, its value and what is
 allowed.
@@ -299,8 +300,9 @@ def expand_variants(spec: SweepSpec, base_values: Mapping[str, float]) -> list[V
 
     Args:
         spec: The sweep.
-        base_values: Base value of every varied variable (from :func:`inspect_base`), used
-            for the variables a variant does not vary.
+        base_values: Base value of every varied variable (from
+            :func:`~cranefmu.sweep.mapping.inspect_base`), used for the variables a variant
+            does not vary.
     """
     grid_names = [n for n, _ in spec.grid]
     grid_points = [dict(zip(grid_names, vals, strict=True))
