@@ -304,8 +304,8 @@ class _Run:
                     w = _time.perf_counter() - w
                     if w > timeout and st <= 1:
                         raise CallFailed(slave, "timeout", None,
-                                          f"fmi2DoStep took {w:.3g} s of wall time "
-                                          f"(step_timeout {timeout:g} s)")
+                                         f"fmi2DoStep took {w:.3g} s of wall time "
+                                         f"(step_timeout {timeout:g} s)")
                 if st > 1:
                     slave.check("fmi2DoStep", st)
                 if gauss_seidel:
