@@ -88,7 +88,6 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-
 class _Interrupt:
     """SIGINT handler that sets a flag, so Ctrl-C never raises inside an FMU's own code."""
 
@@ -114,8 +113,6 @@ class _Interrupt:
     def __exit__(self, *exc: Any) -> None:
         if self.installed:
             signal.signal(signal.SIGINT, self._old)
-
-
 
 
 class _Run:
@@ -307,8 +304,8 @@ class _Run:
                     w = _time.perf_counter() - w
                     if w > timeout and st <= 1:
                         raise CallFailed(slave, "timeout", None,
-                                          f"fmi2DoStep took {w:.3g} s of wall time "
-                                          f"(step_timeout {timeout:g} s)")
+                                         f"fmi2DoStep took {w:.3g} s of wall time "
+                                         f"(step_timeout {timeout:g} s)")
                 if st > 1:
                     slave.check("fmi2DoStep", st)
                 if gauss_seidel:
