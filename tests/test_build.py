@@ -182,7 +182,9 @@ def test_real_without_unit_is_a_build_error(fmu_paths) -> None:
 
 
 def test_patching_is_idempotent(fmu_paths) -> None:
-    from cranefmu.runtime.fmus.drive_fmu import Drive
+    from cranefmu.runtime.fmus import fmu_class
+
+    Drive = fmu_class("Drive")
 
     xml = zipfile.ZipFile(fmu_paths["Drive"]).read("modelDescription.xml")
     twice = patch_model_description(xml, Drive, package_tag(), native=True)
@@ -209,7 +211,7 @@ def test_without_a_compiler_the_plain_fmu_is_built_and_explained(monkeypatch, tm
     assert not support.enabled
     notes = " ".join(support.notes)
     assert "C hosts" in notes and "fmi2Discard" in notes and "fmi2Fatal" in notes
-    (path,) = build.build_all(tmp_path, ["Drive"])
+    (path,) = build.build_all(tmp_path, ["Drive"], fmi_versions=(2,))
     assert "fmi2Discard" in capsys.readouterr().err
     names = zipfile.ZipFile(path).namelist()
     assert "binaries/linux64/Drive.so" in names
@@ -258,7 +260,9 @@ def test_fmu_warns_when_another_pythonfmu_serves_it(monkeypatch) -> None:
     import pythonfmu
     from pythonfmu.enums import Fmi2Status
 
-    from cranefmu.runtime.fmus.drive_fmu import Drive
+    from cranefmu.runtime.fmus import fmu_class
+
+    Drive = fmu_class("Drive")
 
     assert not [m for m in Drive(instance_name="ok").log_queue if m.status == Fmi2Status.warning]
     monkeypatch.setattr(pythonfmu, "__version__", "0.6.9")
@@ -269,7 +273,9 @@ def test_fmu_warns_when_another_pythonfmu_serves_it(monkeypatch) -> None:
 
 def test_non_json_hidden_state_is_refused_with_a_clear_message() -> None:
     from cranefmu.runtime.errors import CraneError
-    from cranefmu.runtime.fmus.drive_fmu import Drive
+    from cranefmu.runtime.fmus import fmu_class
+
+    Drive = fmu_class("Drive")
 
     d = Drive(instance_name="x")
     d.exit_initialization_mode()

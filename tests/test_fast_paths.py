@@ -84,7 +84,9 @@ def test_get_set_real_fast_paths_match_pythonfmu_getters_and_setters() -> None:
     from pythonfmu import Fmi2Slave
 
     from cranefmu.runtime.errors import ParameterError
-    from cranefmu.runtime.fmus.plant_fmu import CranePlant
+    from cranefmu.runtime.fmus import fmu_class
+
+    CranePlant = fmu_class("CranePlant")
 
     s = _slave(CranePlant)
     vr = {v.name: k for k, v in s.vars.items()}
@@ -107,7 +109,9 @@ def test_get_set_real_fast_paths_match_pythonfmu_getters_and_setters() -> None:
 
 
 def test_get_real_of_a_string_variable_is_still_a_type_error() -> None:
-    from cranefmu.runtime.fmus.trajectory_fmu import CraneTrajectory
+    from cranefmu.runtime.fmus import fmu_class
+
+    CraneTrajectory = fmu_class("CraneTrajectory")
 
     s = _slave(CraneTrajectory)
     vr = {v.name: k for k, v in s.vars.items()}

@@ -11,7 +11,10 @@ from cranefmu.build import RUNTIME_DIR, bundled_files
 
 PKG = Path(cranefmu.__file__).resolve().parent
 #: What code inside an FMU may import besides the standard library and itself.
-RUNTIME_THIRD_PARTY = {"numpy", "pythonfmu"}
+RUNTIME_THIRD_PARTY = {"numpy", "pythonfmu", "pythonfmu3"}
+#: The only bundled module that may import each FMI library (an FMI 3.0 FMU carries no
+#: pythonfmu, an FMI 2.0 FMU no pythonfmu3).
+FMI_LIBRARY_OWNER = {"pythonfmu": "fmus/base.py", "pythonfmu3": "fmus/fmi3.py"}
 
 
 def _imports(path: Path) -> list[tuple[int, int, str]]:
@@ -57,6 +60,17 @@ def test_bundled_code_imports_only_stdlib_numpy_pythonfmu_and_itself() -> None:
             if top not in sys.stdlib_module_names and top not in RUNTIME_THIRD_PARTY:
                 offenders.append(f"{where} ({mod})")
     assert not offenders, f"bundled modules import outside the runtime: {offenders}"
+
+
+def test_each_fmi_library_is_imported_by_its_binding_only() -> None:
+    offenders = []
+    for path in bundled_files():
+        rel = path.relative_to(RUNTIME_DIR).as_posix()
+        for line, level, mod in _imports(path):
+            owner = FMI_LIBRARY_OWNER.get(mod.split(".")[0]) if level == 0 else None
+            if owner is not None and owner != rel:
+                offenders.append(f"{rel}:{line} ({mod})")
+    assert not offenders, f"FMI library imported outside its binding: {offenders}"
 
 
 def test_rule_checker_catches_an_escaping_import(tmp_path: Path) -> None:

@@ -455,17 +455,8 @@ def _wrapper_bytes(compiler: str, libpython: str, soname: str, source: bytes) ->
 
 # -- building -----------------------------------------------------------------------------
 
-def _entry_script(name: str, tag: str, script: str) -> str:
-    return f'''"""FMU entry module: {name} from {tag}."""
-import ctypes as _ctypes
-
-# pythonfmu 0.7.0's binary executes this file once per fmi2Instantiate with this
-# module's dict as globals and then releases one reference to that dict that it
-# never owned; without this compensating reference a second instance in the
-# same process (or a later garbage collection) crashes the host.
-_ctypes.pythonapi.Py_IncRef(_ctypes.py_object(globals()))
-
-
+#: Source of the entry modules' path fix (FMI 2.0 and 3.0 entry modules alike).
+USE_OWN_COPY = '''
 def _use_own_copy(tag, entry):
     """Put this FMU's copy first on the path of every imported package of the bundle.
 
@@ -489,10 +480,25 @@ def _use_own_copy(tag, entry):
             if sub in path:
                 path.remove(sub)
             path.insert(0, sub)
+'''
 
+
+def _entry_script(name: str, tag: str, script: str) -> str:
+    return f'''"""FMU entry module: {name} from {tag}."""
+import ctypes as _ctypes
+
+# pythonfmu 0.7.0's binary executes this file once per fmi2Instantiate with this
+# module's dict as globals and then releases one reference to that dict that it
+# never owned; without this compensating reference a second instance in the
+# same process (or a later garbage collection) crashes the host.
+_ctypes.pythonapi.Py_IncRef(_ctypes.py_object(globals()))
+
+{USE_OWN_COPY}
 
 _use_own_copy("{tag}", "{script}")
-from {tag}.fmus.{FMU_MODULES[name]} import {name}  # noqa: F401,E402
+from {tag}.fmus import fmu_class as _fmu_class  # noqa: E402
+
+{name} = _fmu_class("{name}", 2)
 '''
 
 
@@ -565,12 +571,20 @@ def build_fmu(name: str, out_dir: Path | str, native: bool | None = None) -> Pat
 
 
 def build_all(out_dir: Path | str, names: list[str] | None = None,
-              native: bool | None = None) -> list[Path]:
+              native: bool | None = None, fmi_versions: tuple[int, ...] = (2, 3)) -> list[Path]:
     """Build every FMU (or those in ``names``) into ``out_dir``; return their paths.
 
-    What a missing compiler or libpython means for the FMUs is printed to stderr.
+    FMI 2.0 FMUs go into ``out_dir``, FMI 3.0 FMUs into ``out_dir/fmi3`` (see
+    :mod:`cranefmu.build.fmi3`). What a missing compiler or libpython means for the FMUs is
+    printed to stderr.
     """
     if native is not False:
         for note in native_support().notes:
             print(f"cranefmu build: note: {note}", file=sys.stderr)
-    return [build_fmu(n, out_dir, native) for n in (names or available_fmus())]
+    paths = [build_fmu(n, out_dir, native) for n in (names or available_fmus())
+             ] if 2 in fmi_versions else []
+    if 3 in fmi_versions:
+        from .fmi3 import SUBDIR, build_all3
+
+        paths += build_all3(Path(out_dir) / SUBDIR, names, native)
+    return paths

@@ -11,10 +11,10 @@ from ..control.controller import (
     CONTROLLER_PARAMS,
 )
 from ..control.controller import CraneController as ControllerModel
-from .base import CraneSlave
+from .common import CraneFmu
 
 
-class CraneController(CraneSlave):
+class CraneController(CraneFmu):
     """Controller: plant measurements and load reference in, drive commands out."""
 
     PARAMS = CONTROLLER_PARAMS

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from ..drive import DRIVE_INPUTS, DRIVE_OUTPUTS, DRIVE_PARAMS, DriveModel
-from .base import CraneSlave
+from .common import CraneFmu
 
 
-class Drive(CraneSlave):
+class Drive(CraneFmu):
     """One drive: ``F_ref`` (N) in, ``F`` (N) out; lag, rate limit, saturation."""
 
     PARAMS = DRIVE_PARAMS

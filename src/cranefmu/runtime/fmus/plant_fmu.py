@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from ..plant import PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMS, CranePlantModel
-from .base import CraneSlave
+from .common import CraneFmu
 
 
-class CranePlant(CraneSlave):
+class CranePlant(CraneFmu):
     """Bridge with two drives, trolley, hoist and 3-D rope pendulum; RK4 inside do_step."""
 
     PARAMS = PLANT_PARAMS

@@ -9,10 +9,10 @@ from ..trajectory import (
     TRAJECTORY_PARAMS,
     Trajectory,
 )
-from .base import CraneSlave, StringParam
+from .common import CraneFmu, StringParam
 
 
-class CraneTrajectory(CraneSlave):
+class CraneTrajectory(CraneFmu):
     """Source FMU: outputs ``x_ref … z_ref_d4`` (m, m/s, m/s2, m/s3, m/s4); no inputs.
 
     ``do_step(t, h)`` publishes the reference of ``t + h``, so a controller stepped after it
