@@ -29,7 +29,7 @@ if os.environ.get("CI"):
 def fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Folder holding every FMU of this checkout, freshly built for this session."""
     out = tmp_path_factory.mktemp("fmus")
-    build_all(out)
+    build_all(out, fmi_versions=(2,))
     return out
 
 
@@ -39,6 +39,19 @@ def fmu_paths(fmu_dir: Path) -> dict[str, Path]:
     paths = {name: fmu_dir / f"{name}.fmu" for name in FMU_MODULES}
     missing = [name for name, p in paths.items() if not p.is_file()]
     assert not missing, f"cranefmu build did not produce: {', '.join(missing)}"
+    return paths
+
+
+@pytest.fixture(scope="session")
+def fmu3_paths(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Model name -> path of its freshly built FMI 3.0 FMU (built once per session)."""
+    from cranefmu.build.fmi3 import build_all3
+
+    out = tmp_path_factory.mktemp("fmus3")
+    build_all3(out)
+    paths = {name: out / f"{name}.fmu" for name in FMU_MODULES}
+    missing = [name for name, p in paths.items() if not p.is_file()]
+    assert not missing, f"cranefmu build did not produce FMI 3.0: {', '.join(missing)}"
     return paths
 
 

@@ -50,7 +50,7 @@
 #define CRANEFMU_LIBPYTHON_SONAME ""
 #endif
 /* Must match START_TIME_VR in runtime/fmus/fmi3.py. */
-#define CRANEFMU_START_TIME_VR 0xFFFFFFFEu
+#define CRANEFMU_START_TIME_VR 0x7FFFFFFEu /* below 2^31: pythonfmu3 passes references as C int */
 
 #define EXPORT /* the prototypes in fmi3Functions.h carry the visibility */
 

@@ -38,7 +38,7 @@ PYTHONFMU3_VERSION = "0.3.4"
 
 #: Value reference through which the native wrapper passes fmi3EnterInitializationMode's
 #: start time (see the module docstring); must match fmi3_wrapper.c.
-START_TIME_VR = 0xFFFFFFFE
+START_TIME_VR = 0x7FFFFFFE
 
 #: Methods pythonfmu3's C layer calls on an instance (PySlaveInstance.cpp) for the functions
 #: the native wrapper forwards.

@@ -1,0 +1,304 @@
+"""The FMI 3.0 FMUs: modelDescription (fmpy validate, same interface as FMI 2.0), a plain C
+host of ours (tests/c_host/host3.c: no Python in the process, no preload, an empty
+environment), fmpy as a Python host, FMU state, refusals, and each pythonfmu3 defect the
+build works around (see cranefmu.build.fmi3 and build/native/fmi3_wrapper.c)."""
+
+from __future__ import annotations
+
+import math
+import re
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+
+import fmpy
+import pytest
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+
+from cranefmu.runtime import params as P
+from cranefmu.runtime.fmus import binding_class
+
+HOST_SRC = Path(__file__).parent / "c_host" / "host3.c"
+CC = shutil.which("gcc") or shutil.which("cc")
+needs_cc = pytest.mark.skipif(CC is None, reason="no C compiler (gcc/cc) to build the C host")
+
+
+@pytest.fixture(scope="module")
+def host3(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    exe = tmp_path_factory.mktemp("c_host3") / "host3"
+    headers = Path(fmpy.__file__).parent / "c-code"  # not the copy the wrapper is built with
+    subprocess.run([CC, "-O1", "-Wall", "-Wextra", "-Werror", f"-I{headers}", "-o", str(exe),
+                    str(HOST_SRC), "-ldl"], check=True, capture_output=True, timeout=60)
+    return exe
+
+
+class Fmu3:
+    """An extracted FMI 3.0 FMU run by the C host, addressed by variable name."""
+
+    def __init__(self, path: Path, root: Path) -> None:
+        self.dir = root / path.stem
+        with zipfile.ZipFile(path) as z:
+            z.extractall(self.dir)
+        self.md = read_model_description(str(self.dir))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.binary = (self.dir / "binaries" / "x86_64-linux"
+                       / f"{self.md.coSimulation.modelIdentifier}.so")
+
+    def run(self, host: Path, *commands: str) -> subprocess.CompletedProcess[str]:
+        args = []
+        for c in commands:
+            args.extend(str(self.vr[w]) if w in self.vr else w for w in c.split())
+        return subprocess.run(
+            [str(host), str(self.binary), f"{self.dir / 'resources'}/",
+             self.md.instantiationToken, *args],
+            env={}, capture_output=True, text=True, timeout=120, check=False)
+
+    def values(self, out: str) -> dict[str, list[float]]:
+        names = {str(vr): n for n, vr in self.vr.items()}
+        vals: dict[str, list[float]] = {}
+        for m in re.finditer(r"^value (\d+) (\S+) status (\d+)$", out, re.M):
+            assert m.group(3) == "0", out
+            vals.setdefault(names[m.group(1)], []).append(float(m.group(2)))
+        return vals
+
+
+@pytest.fixture(scope="module")
+def fmus3(fmu3_paths, tmp_path_factory) -> dict[str, Fmu3]:
+    root = tmp_path_factory.mktemp("fmi3_fmus")
+    return {name: Fmu3(p, root) for name, p in fmu3_paths.items()}
+
+
+def statuses(out: str) -> list[tuple[str, int]]:
+    return [(m.group(1), int(m.group(2))) for m in re.finditer(r"^status (\w+) (\d+)", out, re.M)]
+
+
+def logs(out: str) -> list[tuple[int, str, str]]:
+    return [(int(s), c, m) for s, c, m in re.findall(r"^log (\d) (\S*) (.*)$", out, re.M)]
+
+
+# -- modelDescription ---------------------------------------------------------------------
+
+def test_fmpy_validate_passes(fmu3_paths) -> None:
+    for name, path in fmu3_paths.items():
+        assert validate_fmu(str(path)) == [], name
+
+
+def test_same_interface_as_the_fmi2_fmus(fmu3_paths, fmu_paths) -> None:
+    """Names, value references, causalities, variabilities, units, ranges and start values
+    of the FMI 2.0 FMU, exactly; plus FMI 3.0's one independent variable ``time``."""
+    for name in fmu3_paths:
+        md3 = read_model_description(str(fmu3_paths[name]))
+        md2 = read_model_description(str(fmu_paths[name]))
+        v2 = {v.name: v for v in md2.modelVariables}
+        v3 = {v.name: v for v in md3.modelVariables}
+        assert set(v3) == set(v2) | {"time"}, name
+        assert v3["time"].causality == "independent" and v3["time"].unit == "s"
+        for n, a in v2.items():
+            b = v3[n]
+            assert (b.valueReference, b.causality, b.variability) == \
+                (a.valueReference, a.causality, a.variability), (name, n)
+            assert b.type == {"Real": "Float64", "String": "String"}[a.type], (name, n)
+            for attr in ("unit", "description") + (("start",) if a.type == "String" else ()):
+                assert getattr(b, attr) == getattr(a, attr), (name, n, attr)
+            if a.type == "Real":
+                for attr in ("min", "max", "start"):  # the same float ('1200' vs '1200.0')
+                    x, y = getattr(a, attr), getattr(b, attr)
+                    assert (x is None and y is None) or float(x) == float(y), (name, n, attr)
+        assert md3.modelName == md2.modelName == name
+        # Start values are the tables' floats exactly (pythonfmu3 writes %.16g).
+        for spec in binding_class(name).PARAMS:
+            assert float(v3[spec.name].start) == spec.default, (name, spec.name)
+        de2, de3 = md2.defaultExperiment, md3.defaultExperiment
+        assert (de3.startTime, de3.stopTime, de3.stepSize) == \
+            (de2.startTime, de2.stopTime, de2.stepSize)
+        outputs = [v.name for v in md3.modelVariables if v.causality == "output"]
+        assert [u.variable.name for u in md3.outputs] == outputs
+        assert [u.variable.name for u in md3.initialUnknowns] == outputs
+        assert all(u.dependencies == [] for u in md3.outputs), name  # no feed-through
+        cs = md3.coSimulation
+        assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate  # fmpy spells it so
+        assert cs.canHandleVariableCommunicationStepSize and not cs.needsExecutionTool
+        def base(md):
+            keys = ("kg", "m", "s", "A", "K", "mol", "cd", "rad", "factor", "offset")
+            return {u.name: tuple(getattr(u.baseUnit, k) for k in keys)
+                    for u in md.unitDefinitions}
+
+        assert base(md3) == base(md2) | {"s": (0, 0, 1, 0, 0, 0, 0, 0, 1.0, 0.0)}, name
+        if "N" in base(md3):
+            assert base(md3)["N"][:3] == (1, 1, -2)
+
+
+def test_no_cpp_sources_and_both_binaries(fmu3_paths) -> None:
+    names = zipfile.ZipFile(fmu3_paths["Drive"]).namelist()
+    assert "binaries/x86_64-linux/Drive.so" in names
+    assert "binaries/x86_64-linux/Drive.pythonfmu3.so" in names
+    assert "binaries/x86_64-windows/Drive.dll" in names
+    assert not [n for n in names if n.startswith("sources/")]
+    assert not [n for n in names if n.startswith("resources/pythonfmu/")]  # no FMI 2 library
+
+
+# -- the C host ---------------------------------------------------------------------------
+
+@needs_cc
+def test_every_fmu_runs_in_a_c_host_without_python(host3, fmus3) -> None:
+    for name, fmu in fmus3.items():
+        outputs = [v.name for v in fmu.md.modelVariables if v.causality == "output"]
+        h = float(fmu.md.defaultExperiment.stepSize)
+        res = fmu.run(host3, "init 0", f"step 10 {h}", "get " + " ".join(outputs), "end")
+        assert res.returncode == 0, f"{name}: {res.stdout}{res.stderr}"
+        assert "version 3.0" in res.stdout and "freed" in res.stdout, res.stdout
+        assert all(s == 0 for _, s in statuses(res.stdout)), res.stdout
+        vals = fmu.values(res.stdout)
+        assert set(vals) == set(outputs)
+        assert all(math.isfinite(v[0]) for v in vals.values()), vals
+
+
+@needs_cc
+def test_drive_follows_the_first_order_lag(host3, fmus3) -> None:
+    d = fmus3["Drive"]
+    res = d.run(host3, "set T_drive 0.05", "set dF_max 1e9", "set F_ref 1000", "init 0",
+                "step 10 0.01", "get F time", "end")
+    assert res.returncode == 0, res.stdout + res.stderr
+    v = d.values(res.stdout)
+    assert v["F"] == [pytest.approx(1000 * (1 - math.exp(-0.1 / 0.05)), rel=1e-12)]
+    assert v["time"] == [pytest.approx(0.1, abs=1e-15)]
+
+
+@needs_cc
+def test_start_time_reaches_the_model(host3, fmus3) -> None:
+    """pythonfmu3 drops fmi3EnterInitializationMode's startTime; the wrapper passes it on."""
+    tr = fmus3["CraneTrajectory"]
+    res = tr.run(host3, "init 5", "get x_ref time", "step 1 0.01", "get x_ref", "end")
+    assert res.returncode == 0, res.stdout + res.stderr
+    b = binding_class("CraneTrajectory")
+    from cranefmu.runtime.trajectory import REFERENCE_PATH, Trajectory
+
+    model = Trajectory.from_path(REFERENCE_PATH, **P.defaults(b.PARAMS))
+    v = tr.values(res.stdout)
+    assert v["time"] == [5.0]
+    assert v["x_ref"] == [model.evaluate(5.0)["x_ref"], model.evaluate(5.01)["x_ref"]]
+
+
+@needs_cc
+def test_do_step_output_flags_are_set(host3, fmus3) -> None:
+    """pythonfmu3 leaves eventHandlingNeeded/earlyReturn unset; the host pre-sets them true."""
+    res = fmus3["Drive"].run(host3, "init 0", "step 3 0.01", "end")
+    m = re.search(r"^status doStep 0 after 3 steps t \S+ flags (\d) (\d) (\d) last (\S+)",
+                  res.stdout, re.M)
+    assert m, res.stdout
+    assert m.groups()[:3] == ("0", "0", "0")
+    assert float(m.group(4)) == pytest.approx(0.03, abs=1e-15)
+
+
+@needs_cc
+def test_fmu_state_with_hidden_state_and_serialisation(host3, fmus3) -> None:
+    """The plant's sensor noise generator and integrator are hidden state: a restored state
+    (in memory, and through serialise/free/deserialise) continues bit for bit."""
+    p = fmus3["CranePlant"]
+    res = p.run(host3, "set noise_seed 7", "set noise_std_position 1e-3",
+                "set noise_std_velocity 1e-3", "set F_trolley 2000", "set v_hoist_ref 0.1", "init 0",
+                "step 20 0.001", "save", "step 30 0.001", "get x_trolley phi_x F_rope",
+                "restore", "step 30 0.001", "get x_trolley phi_x F_rope", "roundtrip",
+                "restore", "step 30 0.001", "get x_trolley phi_x F_rope", "end")
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "freed state null" in res.stdout
+    assert all(s == 0 for _, s in statuses(res.stdout)), res.stdout
+    v = p.values(res.stdout)
+    for name, (a, b, c) in v.items():
+        assert a == b == c, (name, a, b, c)
+    assert v["x_trolley"][0] != 4.0  # it moved
+
+
+# -- refusals -----------------------------------------------------------------------------
+
+@needs_cc
+def test_refusals_are_fmi3_error_with_the_message(host3, fmus3) -> None:
+    d = fmus3["Drive"]
+    res = d.run(host3, "init 0", "set F_ref 100", "step 3 0.01", "set F_ref nan", "step 1 0.01",
+                "set F_max 1", "set time 3", "end")
+    assert res.returncode == 0, res.stdout + res.stderr
+    st = statuses(res.stdout)
+    assert ("doStep", 3) in st  # refused step: fmi3Error, not fmi3Discard (2)
+    assert [s for n, s in st if n == "setFloat64"] == [0, 0, 3, 3]  # not fmi3Fatal (4)
+    assert st[-1] == ("terminate", 0)
+    msgs = logs(res.stdout)
+    assert all(s == 3 and c == "logStatusError" for s, c, _ in msgs), msgs
+    step = [m for _, _, m in msgs if "F_ref" in m]
+    assert step and "t = 0.03" in step[0] and "nan" in step[0]
+    assert [m for _, _, m in msgs if "'F_max' may not change after initialisation" in m]
+    assert [m for _, _, m in msgs if "independent variable 'time'" in m]
+
+
+@needs_cc
+def test_refused_initialisation_then_a_fresh_instance(host3, fmus3) -> None:
+    d = fmus3["Drive"]
+    res = d.run(host3, "set T_drive -1", "init 0", "new", "set F_ref 10", "init 0",
+                "step 1 0.01", "get F", "reset", "init 0", "step 1 0.01", "end")
+    assert res.returncode == 0, res.stdout + res.stderr
+    st = statuses(res.stdout)
+    assert ("exitInitializationMode", 3) in st
+    assert "T_drive" in res.stdout and "[0, 10]" in res.stdout
+    assert d.values(res.stdout)["F"] == [pytest.approx(10 * (1 - math.exp(-1.0)), rel=1e-12)]
+    assert ("reset", 0) in st and st[-1] == ("terminate", 0)
+
+
+@needs_cc
+def test_unsupported_functions_refuse_instead_of_aborting_the_host(host3, fmus3) -> None:
+    """pythonfmu3 throws a C++ exception through C there (std::terminate: the host dies)."""
+    res = fmus3["Drive"].run(host3, "unsupported", "init 0", "step 1 0.01", "end")
+    assert res.returncode == 0, res.stdout + res.stderr
+    st = dict(statuses(res.stdout))
+    for fn in ("getFloat32", "getBinary", "getClock", "updateDiscreteStates",
+               "getDirectionalDerivative", "enterConfigurationMode"):
+        assert st[fn] == 3, fn
+    assert st["getFloat32"] == 3 and ("getFloat32", 0) in statuses(res.stdout.replace(
+        "getFloat32-empty", "getFloat32"))  # zero value references: nothing to refuse
+    assert "no Float32 variables" in res.stdout and "not supported" in res.stdout
+    assert st["doStep"] == 0  # the instance still works
+
+
+@needs_cc
+def test_bad_state_bytes_are_refused_and_the_instance_goes_on(host3, fmus3) -> None:
+    d = fmus3["Drive"]
+    res = d.run(host3, "set F_ref 50", "init 0", "step 2 0.01", "garbage", "garbage",
+                "garbage", "step 2 0.01", "get F", "end")
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert re.findall(r"^status garbage (\d) (\d) (\d)", res.stdout, re.M) == \
+        [("0", "3", "0")] * 3
+    assert "not an FMU state of Drive" in res.stdout
+    assert d.values(res.stdout)["F"] == [pytest.approx(50 * (1 - math.exp(-0.04 / 0.01)))]
+    assert "corrupted" not in res.stderr and "double free" not in res.stderr
+
+
+@needs_cc
+def test_debug_log_categories_keep_the_refusal_messages(host3, fmus3) -> None:
+    """pythonfmu3 logs exceptions with category "" which its own filter would drop."""
+    res = fmus3["Drive"].run(host3, "debuglog logStatusError", "init 0", "set F_max 1", "end")
+    assert [m for _, c, m in logs(res.stdout) if "F_max" in m and c == "logStatusError"]
+
+
+@needs_cc
+def test_repeated_refusals_leave_the_process_intact(host3, fmus3) -> None:
+    """Python exceptions in pythonfmu3's C layer (reference counts), a fresh instance and
+    process exit (its interpreter state freed twice): no crash, exit code 0."""
+    f = fmus3["CranePlant"]
+    fixed = next(s.name for s in binding_class("CranePlant").PARAMS if not s.tunable)
+    res = f.run(host3, "init 0", f"set {fixed} 1", f"set {fixed} 2", f"set {fixed} 3",
+                "step 2 0.001", "new", "init 0", "step 2 0.001", "end")
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert [s for n, s in statuses(res.stdout) if n == "setFloat64"] == [3, 3, 3]
+    assert "corrupted" not in res.stderr and "double free" not in res.stderr
+
+
+# -- a Python host ------------------------------------------------------------------------
+
+def test_fmpy_simulates_the_fmi3_drive(fmu3_paths) -> None:
+    res = fmpy.simulate_fmu(str(fmu3_paths["Drive"]), start_time=0.0, stop_time=0.1,
+                            output_interval=0.01, start_values={"F_ref": 500.0,
+                                                                "dF_max": 1e9})
+    T = binding_class("Drive").PARAMS[0]
+    assert T.name == "T_drive"
+    expected = 500.0 * (1.0 - math.exp(-res["time"][-1] / T.default))
+    assert res["F"][-1] == pytest.approx(expected, rel=1e-9)
