@@ -198,7 +198,8 @@ def test_fmu_state_with_hidden_state_and_serialisation(host3, fmus3) -> None:
     (in memory, and through serialise/free/deserialise) continues bit for bit."""
     p = fmus3["CranePlant"]
     res = p.run(host3, "set noise_seed 7", "set noise_std_position 1e-3",
-                "set noise_std_velocity 1e-3", "set F_trolley 2000", "set v_hoist_ref 0.1", "init 0",
+                "set noise_std_velocity 1e-3", "set F_trolley 2000", "set v_hoist_ref 0.1",
+                "init 0",
                 "step 20 0.001", "save", "step 30 0.001", "get x_trolley phi_x F_rope",
                 "restore", "step 30 0.001", "get x_trolley phi_x F_rope", "roundtrip",
                 "restore", "step 30 0.001", "get x_trolley phi_x F_rope", "end")

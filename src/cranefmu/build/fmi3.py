@@ -283,7 +283,9 @@ def build_fmu3(name: str, out_dir: Path | str, native: bool | None = None) -> Pa
             dst = pkg / src.relative_to(RUNTIME_DIR)
             dst.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, dst)
-        script = tmpd / f"{name}_{tag.split('_')[-1]}.py"
+        # Not the FMI 2.0 entry module's name: both run in one process (a mixed system), and
+        # the libraries import the entry module by name.
+        script = tmpd / f"{name}_fmi3_{tag.split('_')[-1]}.py"
         script.write_text(_entry_script3(name, tag, script.name))
         saved_path = list(sys.path)
         try:

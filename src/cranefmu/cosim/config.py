@@ -41,7 +41,9 @@ Overrides (:func:`load_config`): a mapping applied to the parsed file before che
 (``"stop": 2.0``) or ``"simulation.key"`` / ``"metrics.key"`` sets that key;
 ``"fmus.inst.path"`` (any dotted path starting with a section name) sets that entry; a
 nested dict is merged. ``fmu_dir`` replaces the folder of every FMU path whose folder is
-named ``fmus`` (``../fmus/CranePlant.fmu`` -> ``<fmu_dir>/CranePlant.fmu``).
+named ``fmus`` (``../fmus/CranePlant.fmu`` -> ``<fmu_dir>/CranePlant.fmu``), and of the
+FMI 3.0 FMUs in its ``fmi3`` folder (``../fmus/fmi3/CranePlant.fmu`` ->
+``<fmu_dir>/fmi3/CranePlant.fmu``). A path may name an FMI 2.0 or an FMI 3.0 FMU.
 """
 
 from __future__ import annotations
@@ -277,6 +279,8 @@ def _resolve_fmu_path(raw: str, base: Path, fmu_dir: Path | None) -> Path:
     p = Path(raw)
     if fmu_dir is not None and p.parent.name == "fmus":
         return (Path(fmu_dir) / p.name).resolve()
+    if fmu_dir is not None and p.parent.name == "fmi3" and p.parent.parent.name == "fmus":
+        return (Path(fmu_dir) / "fmi3" / p.name).resolve()
     return (p if p.is_absolute() else base / p).resolve()
 
 

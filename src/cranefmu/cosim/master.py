@@ -60,6 +60,7 @@ from typing import Any
 import numpy as np
 
 from ..runtime.errors import CraneError
+from .fmi3slave import Slave3, call_name, is_fmi3, normalise_types
 from .results import Results
 
 FMI_STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
@@ -217,7 +218,7 @@ def read_model_description(path: Path | str) -> Any:
     """fmpy's model description of ``path`` (cached by path, mtime and size).
 
     Raises:
-        SystemDefinitionError: Missing file, not an FMU, or not FMI 2.0 co-simulation.
+        SystemDefinitionError: Missing file, not an FMU, or not FMI 2.0/3.0 co-simulation.
     """
     from fmpy import read_model_description as _read
 
@@ -231,12 +232,12 @@ def read_model_description(path: Path | str) -> Any:
             md = _read(str(p), validate=False)
         except Exception as exc:  # fmpy raises plain exceptions for broken archives
             raise SystemDefinitionError(f"{str(p)!r} is not a readable FMU: {exc}") from None
-        if md.fmiVersion != "2.0" or md.coSimulation is None:
+        if not (md.fmiVersion == "2.0" or is_fmi3(md)) or md.coSimulation is None:
             raise SystemDefinitionError(
                 f"{str(p)!r} is FMI {md.fmiVersion} "
                 f"{'with' if md.coSimulation else 'without'} co-simulation; "
-                "the master needs FMI 2.0 co-simulation")
-        _MD_CACHE[key] = md
+                "the master needs FMI 2.0 or 3.0 co-simulation")
+        _MD_CACHE[key] = normalise_types(md) if is_fmi3(md) else md
     return _MD_CACHE[key]
 
 
@@ -506,7 +507,10 @@ def _callbacks() -> Any:
 
 
 class _Slave:
-    """An instantiated FMU with raw ctypes access for the stepping loop."""
+    """An instantiated FMI 2.0 FMU with raw ctypes access for the stepping loop (FMI 3.0:
+    :class:`cranefmu.cosim.fmi3slave.Slave3`)."""
+
+    DO_STEP = "fmi2DoStep"
 
     def __init__(self, spec: FmuSpec, md: Any, unzipdir: str) -> None:
         from fmpy.fmi2 import (
@@ -614,7 +618,7 @@ class _Port:
         self.n = len(vrs)
         self.vr = (ctypes.c_uint * self.n)(*vrs)
         self.gidx = np.asarray(gidx, dtype=np.intp)
-        self.call = ("fmi2Set" if setter else "fmi2Get") + typ
+        self.call = call_name(slave.md, setter, typ)
         self.fn = (slave._set if setter else slave._get)[typ]
         self.comp = slave.fmu.component
         # Outputs of contiguous Real slots are read straight into the value vector.
@@ -836,7 +840,8 @@ class _Run:
             "step_timeout": system.step_timeout,
             "fmus": [{"name": f.name, "path": str(Path(f.path).resolve()),
                       "sha256": _sha256(Path(f.path)), "model_name": self.mds[f.name].modelName,
-                      "guid": self.mds[f.name].guid, "parameters": dict(f.parameters)}
+                      "guid": self.mds[f.name].guid or self.mds[f.name].instantiationToken,
+                      "parameters": dict(f.parameters)}
                      for f in system.fmus],
             "connections": [str(c) for c in self.conns],
             "unconnected_inputs": chk["unconnected"],
@@ -881,8 +886,9 @@ class _Run:
             if key not in unz:
                 unz[key] = _extracted(key)
         for name in self.order:
-            self.slaves[name] = _Slave(specs[name], self.mds[name],
-                                       unz[str(Path(specs[name].path).resolve())])
+            md, unzipdir = self.mds[name], unz[str(Path(specs[name].path).resolve())]
+            self.slaves[name] = (Slave3(specs[name], md, unzipdir, _CallFailed, _LOG_LIMIT)
+                                 if is_fmi3(md) else _Slave(specs[name], md, unzipdir))
         for name in self.order:
             self.slaves[name].instantiate(self.t0, float(self.system.stop))
         for name in self.order:
@@ -990,10 +996,10 @@ class _Run:
                     w = _time.perf_counter() - w
                     if w > timeout and st <= 1:
                         raise _CallFailed(slave, "timeout", None,
-                                          f"fmi2DoStep took {w:.3g} s of wall time "
+                                          f"{slave.DO_STEP} took {w:.3g} s of wall time "
                                           f"(step_timeout {timeout:g} s)")
                 if st > 1:
-                    slave.check("fmi2DoStep", st)
+                    slave.check(slave.DO_STEP, st)
                 if gauss_seidel:
                     for g in gets:
                         g()

@@ -1,0 +1,202 @@
+"""FMI 3.0 co-simulation FMUs in the master: the same slave interface as the FMI 2.0 one.
+
+The master exchanges values under FMI 2.0's type names (Real, Integer, Boolean). An FMI 3.0
+model description is read once (:func:`normalise_types`) so that its Float64 variables are
+Real, Int32 Integer (Boolean and String keep their names); every other FMI 3.0 type keeps
+its own name and is refused where the master needs an exchange type, with that name. With
+that, connections, parameters, recording and the value vector treat FMI 2.0 and FMI 3.0
+FMUs alike, and a system may mix them.
+
+:class:`Slave3` is the FMI 3.0 counterpart of the master's FMI 2.0 slave: the same
+attributes and methods, the FMI 3.0 calls behind them. Its batch getters and setters and
+its doStep have the FMI 2.0 call shapes ``fn(instance, vr, n, ptr)`` and
+``do_step(instance, t, h, no_set_prior)`` (a thin Python adapter around the raw FMI 3.0
+call), so the stepping loop is the same for both. The start and stop time go to
+fmi3EnterInitializationMode (FMI 3.0 has no setupExperiment). A doStep that asks to
+terminate the simulation (``terminateSimulation``) counts as failed, with that reason in the
+instance's log.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from collections import deque
+from collections.abc import Callable
+from typing import Any
+
+#: FMI 3.0 type -> the master's exchange type name (FMI 2.0's).
+FMI3_TYPE_NAMES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean",
+                   "String": "String"}
+#: The master's type name -> FMI 3.0 function suffix.
+_SUFFIX = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String",
+           "Enumeration": "Int64"}
+
+
+def normalise_types(md: Any) -> Any:
+    """Rename the variable types of an FMI 3.0 model description to the master's (in place;
+    the master caches model descriptions, so this runs once per FMU file)."""
+    for v in md.modelVariables:
+        v.type = FMI3_TYPE_NAMES.get(v.type, v.type)
+    return md
+
+
+def is_fmi3(md: Any) -> bool:
+    """True for an FMI 3.0 model description."""
+    return str(md.fmiVersion).startswith("3.")
+
+
+def call_name(md: Any, setter: bool, typ: str) -> str:
+    """Name of the FMI get/set function of master type ``typ`` for messages."""
+    if is_fmi3(md):
+        return ("fmi3Set" if setter else "fmi3Get") + _SUFFIX.get(typ, typ)
+    return ("fmi2Set" if setter else "fmi2Get") + typ
+
+
+class Slave3:
+    """An instantiated FMI 3.0 co-simulation FMU with raw ctypes access for the stepping loop.
+
+    Args:
+        spec: The instance (name, path, parameters), a :class:`cranefmu.cosim.master.FmuSpec`.
+        md: Its model description (types normalised, :func:`normalise_types`).
+        unzipdir: The FMU extracted.
+        failed: The master's exception type for a failing call
+            (``failed(slave, call, status, detail)``).
+        log_limit: Log messages kept (the most recent ones).
+    """
+
+    DO_STEP = "fmi3DoStep"
+    INSTANTIATE = "fmi3InstantiateCoSimulation"
+
+    def __init__(self, spec: Any, md: Any, unzipdir: str, failed: type[Exception],
+                 log_limit: int) -> None:
+        from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64
+
+        self.name = spec.name
+        self.spec = spec
+        self.md = md
+        self.vars = {v.name: v for v in md.modelVariables}
+        self.log: deque[str] = deque(maxlen=log_limit)
+        self.instantiated = False
+        self.state = "created"  # created / ok / error / fatal / terminated
+        self._failed = failed
+        self._start, self._stop = 0.0, None
+        self.fmu = FMU3Slave(guid=md.instantiationToken, unzipDirectory=unzipdir,
+                             modelIdentifier=md.coSimulation.modelIdentifier,
+                             instanceName=spec.name)
+        dll = self.fmu.dll
+        self._dll = dll
+        flags = [fmi3Boolean(), fmi3Boolean(), fmi3Boolean()]
+        last = fmi3Float64()
+        refs = [ctypes.byref(f) for f in flags] + [ctypes.byref(last)]
+        raw_step = dll.fmi3DoStep
+        terminate = flags[1]
+
+        def do_step(comp: Any, t: float, h: float, no_set_prior: int) -> int:
+            st = raw_step(comp, t, h, no_set_prior, refs[0], refs[1], refs[2], refs[3])
+            if terminate.value and st <= 1:
+                self.log.append(f"[error] {self.name} asked to terminate the simulation "
+                                f"(fmi3DoStep terminateSimulation) at t = {t + h:.6g} s")
+                return 3
+            return st
+
+        self._do_step = do_step
+        self._get = {t: self._adapter(f"fmi3Get{_SUFFIX[t]}", t == "Boolean", False)
+                     for t in ("Real", "Integer", "Boolean")}
+        self._set = {t: self._adapter(f"fmi3Set{_SUFFIX[t]}", t == "Boolean", True)
+                     for t in ("Real", "Integer", "Boolean")}
+
+    def _adapter(self, fname: str, boolean: bool, setter: bool
+                 ) -> Callable[[Any, Any, int, Any], int]:
+        """``fn(instance, vr, n, ptr)`` over the FMI 3.0 call, which also takes the number of
+        values; Booleans (1-byte C bool in FMI 3.0) go through a bool buffer."""
+        raw = getattr(self._dll, fname)
+        if not boolean:
+            return lambda comp, vr, n, ptr: raw(comp, vr, n, ptr, n)
+        from fmpy.fmi3 import fmi3Boolean
+
+        def boolean_call(comp: Any, vr: Any, n: int, ptr: Any) -> int:
+            buf = (fmi3Boolean * n)()
+            if setter:
+                for i in range(n):
+                    buf[i] = bool(ptr[i])
+            st = raw(comp, vr, n, buf, n)
+            if not setter:
+                for i in range(n):
+                    ptr[i] = int(buf[i])
+            return st
+        return boolean_call
+
+    # Each FMI call below raises the master's failure exception on a status above warning.
+
+    def check(self, call: str, status: int) -> None:
+        if status > 1:
+            self.state = "fatal" if status == 4 else "error"
+            raise self._failed(self, call, status)
+
+    def _log_message(self, env: Any, status: int, category: bytes | None,
+                     message: bytes | None) -> None:
+        from .master import FMI_STATUS
+
+        label = FMI_STATUS[status] if 0 <= status < len(FMI_STATUS) else str(status)
+        self.log.append(f"[{label}] {message.decode('utf-8', 'replace') if message else ''}")
+
+    def instantiate(self, start: float, stop: float) -> None:
+        try:
+            self.fmu.instantiate(loggingOn=True, logMessage=self._log_message)
+        except Exception as exc:
+            self.state = "error"
+            raise self._failed(self, self.INSTANTIATE, None, str(exc)) from None
+        self.instantiated = True
+        self.state = "ok"
+        self._start, self._stop = float(start), float(stop)
+
+    def set_parameters(self) -> None:
+        from fmpy.fmi3 import fmi3Boolean
+
+        c = self.fmu.component
+        for name, value in self.spec.parameters.items():
+            v = self.vars[name]
+            vr = (ctypes.c_uint32 * 1)(v.valueReference)
+            suffix = _SUFFIX.get(v.type, v.type)
+            fn = getattr(self._dll, f"fmi3Set{suffix}")
+            if v.type == "Real":
+                buf: Any = (ctypes.c_double * 1)(float(value))
+            elif v.type == "Integer":
+                buf = (ctypes.c_int32 * 1)(int(value))
+            elif v.type == "Enumeration":
+                buf = (ctypes.c_int64 * 1)(int(value))
+            elif v.type == "Boolean":
+                buf = (fmi3Boolean * 1)(bool(value))
+            else:
+                buf = (ctypes.c_char_p * 1)(str(value).encode())
+            st = fn(c, vr, 1, buf, 1)
+            if st > 1:
+                self.state = "fatal" if st == 4 else "error"
+                raise self._failed(self, f"fmi3Set{suffix}", st, f"setting {name} = {value!r}")
+
+    def enter_init(self) -> None:
+        self.check("fmi3EnterInitializationMode", self._dll.fmi3EnterInitializationMode(
+            self.fmu.component, False, 0.0, self._start, self._stop is not None,
+            self._stop if self._stop is not None else 0.0))
+
+    def exit_init(self) -> None:
+        self.check("fmi3ExitInitializationMode",
+                   self._dll.fmi3ExitInitializationMode(self.fmu.component))
+
+    def close(self) -> None:
+        """Terminate (when FMI allows it) and free the instance; never raises."""
+        if self.instantiated and self.state in ("ok",):
+            try:
+                self._dll.fmi3Terminate(self.fmu.component)
+            except Exception:
+                pass
+        if self.instantiated and self.state != "fatal":
+            try:
+                self._dll.fmi3FreeInstance(self.fmu.component)
+            except Exception:
+                pass
+        self.instantiated = False
+        try:
+            self.fmu.freeLibrary()
+        except Exception:
+            pass
