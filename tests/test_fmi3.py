@@ -303,3 +303,67 @@ def test_fmpy_simulates_the_fmi3_drive(fmu3_paths) -> None:
     assert T.name == "T_drive"
     expected = 500.0 * (1.0 - math.exp(-res["time"][-1] / T.default))
     assert res["F"][-1] == pytest.approx(expected, rel=1e-9)
+
+
+# -- the binding itself (Python level) ----------------------------------------------------
+
+def _instances(name: str):
+    import tempfile
+
+    from cranefmu.runtime.fmus import fmu_class
+
+    kw = {"instance_name": "b", "resources": tempfile.mkdtemp()}
+    return fmu_class(name, 2)(**kw), fmu_class(name, 3)(**kw)
+
+
+@pytest.mark.parametrize("name", ["Drive", "CranePlant", "CraneController", "CraneTrajectory"])
+def test_fmi3_binding_behaves_as_the_fmi2_binding(name: str) -> None:
+    """Same value references, outputs bit for bit over steps, the same refusal messages."""
+    s2, s3 = _instances(name)
+    vr2 = {v.name: k for k, v in s2.vars.items()}
+    vr3 = {v.name: k for k, v in s3.vars.items() if v.name != "time"}
+    assert vr2 == vr3
+    b = binding_class(name)
+    reals = [vr2[v.name] for v in (*b.PARAMS, *b.INPUTS, *b.OUTPUTS)]
+    for s in (s2, s3):
+        s.setup_experiment(0.0)
+        s.enter_initialization_mode()
+        s.exit_initialization_mode()
+    assert s2.get_real(reals) == s3.get_float64(reals)
+    inputs = [vr2[v.name] for v in b.INPUTS]
+    for k in range(5):
+        values = [float(v.start) + 0.1 * (k + 1) for v in b.INPUTS]
+        s2.set_real(inputs, values)
+        s3.set_float64(inputs, values)
+        assert s2.do_step(k * 1e-3, 1e-3) == s3.do_step(k * 1e-3, 1e-3) is True
+        assert s2.get_real(reals) == s3.get_float64(reals)
+    # The fast path reads as pythonfmu3's own getters.
+    from pythonfmu3 import Fmi3Slave
+
+    assert s3.get_float64(reals) == Fmi3Slave.get_float64(s3, reals)
+    # The same refusals with the same messages (FMI prefix aside).
+    fixed = next(p for p in b.PARAMS if not p.tunable)
+    msgs = []
+    for s, setter in ((s2, s2.set_real), (s3, s3.set_float64)):
+        with pytest.raises(Exception, match=fixed.name):
+            setter([vr2[fixed.name]], [fixed.default])
+        s.terminate()
+        assert s.do_step(1.0, 1e-3) is False
+        msgs.append([m.msg.replace("fmi2", "fmiN").replace("fmi3", "fmiN")
+                     for m in s.log_queue])
+    assert msgs[0] == msgs[1] and len(msgs[0]) == 2
+
+
+def test_fmi3_state_bytes_round_trip_and_refuse_other_models() -> None:
+    from cranefmu.runtime.errors import CraneError
+
+    d2, d3 = _instances("Drive")
+    d3.exit_initialization_mode()
+    blob = d3._fmu_state_to_bytes(d3._get_fmu_state())
+    state = d3._fmu_state_from_bytes(blob)
+    assert state == d3._get_fmu_state()
+    _, p3 = _instances("CranePlant")
+    with pytest.raises(CraneError, match="does not have"):
+        p3._set_fmu_state(state)
+    with pytest.raises(CraneError, match="not an FMU state"):
+        p3._set_fmu_state(p3._fmu_state_from_bytes(b"[1, 2]"))
