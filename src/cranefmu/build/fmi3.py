@@ -11,7 +11,7 @@ modelDescription.xml
     with 16 significant digits (not always the float), ``needsExecutionTool="true"``, no
     FMU-state capabilities, and ``canHandleVariableCommunicationStepSize`` copied from the
     wrong option. :func:`patch_model_description3` rewrites it from the class's tables:
-    ``UnitDefinitions`` with SI exponents (:func:`cranefmu.build.parse_unit`), unit and finite
+    ``UnitDefinitions`` with SI exponents (:func:`cranefmu.build.units.parse_unit`), unit and finite
     range on every Float64, exact (``repr``) start values, ``DefaultExperiment``, outputs
     computed in doStep (``dependencies=""``: no direct feed-through), every output an
     initial unknown, and only capabilities that work (FMU state get/set/serialise is
@@ -43,23 +43,14 @@ from typing import Any
 
 from .. import __version__
 from ..runtime.fmus import FMU_MODULES, fmu_class
-from . import (
-    BUILD_DIR,
-    RUNTIME_DIR,
-    USE_OWN_COPY,
-    Dimension,
-    NativeSupport,
-    _fmt,
-    available_fmus,
-    bundled_files,
-    native_support,
-    package_tag,
-    parse_unit,
-)
+from .bundle import RUNTIME_DIR, USE_OWN_COPY, available_fmus, bundled_files, package_tag
+from .model_description import _fmt
+from .native import NativeSupport, native_support
+from .units import Dimension, parse_unit
 
 #: The pythonfmu3 release whose C binary and Python package the FMI 3.0 FMUs are built with.
 PYTHONFMU3_VERSION = "0.3.4"
-NATIVE_SOURCE3 = BUILD_DIR / "native" / "fmi3_wrapper.c"
+NATIVE_SOURCE3 = Path(__file__).resolve().parent / "native" / "fmi3_wrapper.c"
 #: Platform folder of the Linux binary (FMI 3.0 platform tuple).
 PLATFORM = "x86_64-linux"
 #: Sub-folder of the FMI 2.0 output folder that receives the FMI 3.0 FMUs.

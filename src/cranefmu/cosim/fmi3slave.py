@@ -1,20 +1,16 @@
 """FMI 3.0 co-simulation FMUs in the master: the same slave interface as the FMI 2.0 one.
 
-The master exchanges values under FMI 2.0's type names (Real, Integer, Boolean). An FMI 3.0
-model description is read once (:func:`normalise_types`) so that its Float64 variables are
-Real, Int32 Integer (Boolean and String keep their names); every other FMI 3.0 type keeps
-its own name and is refused where the master needs an exchange type, with that name. With
-that, connections, parameters, recording and the value vector treat FMI 2.0 and FMI 3.0
-FMUs alike, and a system may mix them.
+:class:`Slave3` is the FMI 3.0 counterpart of :class:`cranefmu.cosim.slave.Slave`: the same
+attributes and methods, the FMI 3.0 calls behind them (types in the master's names, see
+:mod:`cranefmu.cosim.fmi3types`). Its batch getters and setters and its doStep have the
+FMI 2.0 call shapes ``fn(instance, vr, n, ptr)`` and ``do_step(instance, t, h,
+no_set_prior)`` (a thin Python adapter around the raw FMI 3.0 call), so the stepping loop
+is the same for both. The start and stop time go to fmi3EnterInitializationMode (FMI 3.0
+has no setupExperiment). A doStep that asks to terminate the simulation
+(``terminateSimulation``) counts as failed, with that reason in the instance's log.
 
-:class:`Slave3` is the FMI 3.0 counterpart of the master's FMI 2.0 slave: the same
-attributes and methods, the FMI 3.0 calls behind them. Its batch getters and setters and
-its doStep have the FMI 2.0 call shapes ``fn(instance, vr, n, ptr)`` and
-``do_step(instance, t, h, no_set_prior)`` (a thin Python adapter around the raw FMI 3.0
-call), so the stepping loop is the same for both. The start and stop time go to
-fmi3EnterInitializationMode (FMI 3.0 has no setupExperiment). A doStep that asks to
-terminate the simulation (``terminateSimulation``) counts as failed, with that reason in the
-instance's log.
+:func:`make_slave` is the master's default slave factory: FMI 3.0 or FMI 2.0 by the model
+description.
 """
 
 from __future__ import annotations
@@ -24,61 +20,40 @@ from collections import deque
 from collections.abc import Callable
 from typing import Any
 
-#: FMI 3.0 type -> the master's exchange type name (FMI 2.0's).
-FMI3_TYPE_NAMES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean",
-                   "String": "String"}
-#: The master's type name -> FMI 3.0 function suffix.
-_SUFFIX = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String",
-           "Enumeration": "Int64"}
+from .checks import model_variables
+from .fmi3types import FMI3_SUFFIX, is_fmi3
+from .slave import _LOG_LIMIT, FMI_STATUS, CallFailed, Slave
+from .system import FmuSpec
 
 
-def normalise_types(md: Any) -> Any:
-    """Rename the variable types of an FMI 3.0 model description to the master's (in place;
-    the master caches model descriptions, so this runs once per FMU file)."""
-    for v in md.modelVariables:
-        v.type = FMI3_TYPE_NAMES.get(v.type, v.type)
-    return md
-
-
-def is_fmi3(md: Any) -> bool:
-    """True for an FMI 3.0 model description."""
-    return str(md.fmiVersion).startswith("3.")
-
-
-def call_name(md: Any, setter: bool, typ: str) -> str:
-    """Name of the FMI get/set function of master type ``typ`` for messages."""
-    if is_fmi3(md):
-        return ("fmi3Set" if setter else "fmi3Get") + _SUFFIX.get(typ, typ)
-    return ("fmi2Set" if setter else "fmi2Get") + typ
+def make_slave(spec: FmuSpec, md: Any, unzipdir: str) -> Slave | Slave3:
+    """The slave of one instance: :class:`Slave3` for FMI 3.0, else :class:`Slave`."""
+    return Slave3(spec, md, unzipdir) if is_fmi3(md) else Slave(spec, md, unzipdir)
 
 
 class Slave3:
     """An instantiated FMI 3.0 co-simulation FMU with raw ctypes access for the stepping loop.
 
     Args:
-        spec: The instance (name, path, parameters), a :class:`cranefmu.cosim.master.FmuSpec`.
-        md: Its model description (types normalised, :func:`normalise_types`).
+        spec: The instance (name, path, parameters).
+        md: Its model description (types normalised,
+            :func:`cranefmu.cosim.fmi3types.normalise_types`).
         unzipdir: The FMU extracted.
-        failed: The master's exception type for a failing call
-            (``failed(slave, call, status, detail)``).
-        log_limit: Log messages kept (the most recent ones).
     """
 
     DO_STEP = "fmi3DoStep"
     INSTANTIATE = "fmi3InstantiateCoSimulation"
 
-    def __init__(self, spec: Any, md: Any, unzipdir: str, failed: type[Exception],
-                 log_limit: int) -> None:
+    def __init__(self, spec: FmuSpec, md: Any, unzipdir: str) -> None:
         from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64
 
         self.name = spec.name
         self.spec = spec
         self.md = md
-        self.vars = {v.name: v for v in md.modelVariables}
-        self.log: deque[str] = deque(maxlen=log_limit)
+        self.vars = model_variables(md)
+        self.log: deque[str] = deque(maxlen=_LOG_LIMIT)
         self.instantiated = False
         self.state = "created"  # created / ok / error / fatal / terminated
-        self._failed = failed
         self._start, self._stop = 0.0, None
         self.fmu = FMU3Slave(guid=md.instantiationToken, unzipDirectory=unzipdir,
                              modelIdentifier=md.coSimulation.modelIdentifier,
@@ -99,11 +74,12 @@ class Slave3:
                 return 3
             return st
 
-        self._do_step = do_step
-        self._get = {t: self._adapter(f"fmi3Get{_SUFFIX[t]}", t == "Boolean", False)
-                     for t in ("Real", "Integer", "Boolean")}
-        self._set = {t: self._adapter(f"fmi3Set{_SUFFIX[t]}", t == "Boolean", True)
-                     for t in ("Real", "Integer", "Boolean")}
+        self.do_step_call = do_step
+        types = ("Real", "Integer", "Boolean")
+        self.get_calls = {t: self._adapter(f"fmi3Get{FMI3_SUFFIX[t]}", t == "Boolean", False)
+                          for t in types}
+        self.set_calls = {t: self._adapter(f"fmi3Set{FMI3_SUFFIX[t]}", t == "Boolean", True)
+                          for t in types}
 
     def _adapter(self, fname: str, boolean: bool, setter: bool
                  ) -> Callable[[Any, Any, int, Any], int]:
@@ -126,17 +102,15 @@ class Slave3:
             return st
         return boolean_call
 
-    # Each FMI call below raises the master's failure exception on a status above warning.
+    # Each FMI call below raises CallFailed on a status above warning.
 
     def check(self, call: str, status: int) -> None:
         if status > 1:
             self.state = "fatal" if status == 4 else "error"
-            raise self._failed(self, call, status)
+            raise CallFailed(self, call, status)
 
     def _log_message(self, env: Any, status: int, category: bytes | None,
                      message: bytes | None) -> None:
-        from .master import FMI_STATUS
-
         label = FMI_STATUS[status] if 0 <= status < len(FMI_STATUS) else str(status)
         self.log.append(f"[{label}] {message.decode('utf-8', 'replace') if message else ''}")
 
@@ -145,7 +119,7 @@ class Slave3:
             self.fmu.instantiate(loggingOn=True, logMessage=self._log_message)
         except Exception as exc:
             self.state = "error"
-            raise self._failed(self, self.INSTANTIATE, None, str(exc)) from None
+            raise CallFailed(self, self.INSTANTIATE, None, str(exc)) from None
         self.instantiated = True
         self.state = "ok"
         self._start, self._stop = float(start), float(stop)
@@ -157,7 +131,7 @@ class Slave3:
         for name, value in self.spec.parameters.items():
             v = self.vars[name]
             vr = (ctypes.c_uint32 * 1)(v.valueReference)
-            suffix = _SUFFIX.get(v.type, v.type)
+            suffix = FMI3_SUFFIX.get(v.type, v.type)
             fn = getattr(self._dll, f"fmi3Set{suffix}")
             if v.type == "Real":
                 buf: Any = (ctypes.c_double * 1)(float(value))
@@ -172,7 +146,7 @@ class Slave3:
             st = fn(c, vr, 1, buf, 1)
             if st > 1:
                 self.state = "fatal" if st == 4 else "error"
-                raise self._failed(self, f"fmi3Set{suffix}", st, f"setting {name} = {value!r}")
+                raise CallFailed(self, f"fmi3Set{suffix}", st, f"setting {name} = {value!r}")
 
     def enter_init(self) -> None:
         self.check("fmi3EnterInitializationMode", self._dll.fmi3EnterInitializationMode(
