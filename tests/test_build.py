@@ -206,7 +206,7 @@ def test_build_refuses_another_pythonfmu(monkeypatch, tmp_path: Path) -> None:
 def test_without_a_compiler_the_plain_fmu_is_built_and_explained(monkeypatch, tmp_path: Path,
                                                                  capsys) -> None:
     monkeypatch.delenv("CC", raising=False)
-    monkeypatch.setattr(build.shutil, "which", lambda name: None)
+    monkeypatch.setattr(shutil, "which", lambda name: None)
     support = build.native_support()
     assert not support.enabled
     notes = " ".join(support.notes)

@@ -19,6 +19,7 @@ from fmpy.validation import validate_fmu
 
 from cranefmu.runtime import params as P
 from cranefmu.runtime.fmus import binding_class
+from test_c_host import Fmu, statuses
 
 HOST_SRC = Path(__file__).parent / "c_host" / "host3.c"
 CC = shutil.which("gcc") or shutil.which("cc")
@@ -34,15 +35,12 @@ def host3(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return exe
 
 
-class Fmu3:
-    """An extracted FMI 3.0 FMU run by the C host, addressed by variable name."""
+class Fmu3(Fmu):
+    """An extracted FMI 3.0 FMU run by the C host (tests/test_c_host.py's helper, with
+    FMI 3.0's binary folder, resource path and instantiation token)."""
 
     def __init__(self, path: Path, root: Path) -> None:
-        self.dir = root / path.stem
-        with zipfile.ZipFile(path) as z:
-            z.extractall(self.dir)
-        self.md = read_model_description(str(self.dir))
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        super().__init__(path, root)
         self.binary = (self.dir / "binaries" / "x86_64-linux"
                        / f"{self.md.coSimulation.modelIdentifier}.so")
 
@@ -55,23 +53,11 @@ class Fmu3:
              self.md.instantiationToken, *args],
             env={}, capture_output=True, text=True, timeout=120, check=False)
 
-    def values(self, out: str) -> dict[str, list[float]]:
-        names = {str(vr): n for n, vr in self.vr.items()}
-        vals: dict[str, list[float]] = {}
-        for m in re.finditer(r"^value (\d+) (\S+) status (\d+)$", out, re.M):
-            assert m.group(3) == "0", out
-            vals.setdefault(names[m.group(1)], []).append(float(m.group(2)))
-        return vals
-
 
 @pytest.fixture(scope="module")
 def fmus3(fmu3_paths, tmp_path_factory) -> dict[str, Fmu3]:
     root = tmp_path_factory.mktemp("fmi3_fmus")
     return {name: Fmu3(p, root) for name, p in fmu3_paths.items()}
-
-
-def statuses(out: str) -> list[tuple[str, int]]:
-    return [(m.group(1), int(m.group(2))) for m in re.finditer(r"^status (\w+) (\d+)", out, re.M)]
 
 
 def logs(out: str) -> list[tuple[int, str, str]]:

@@ -50,7 +50,7 @@ def test_a_config_names_either_fmu_and_fmu_dir_keeps_the_fmi3_folder(both_dirs) 
     versions = {n: read_model_description(p).fmiVersion for n, p in paths.items()}
     assert versions == {"trajectory": "2.0", "plant": "3.0", "controller": "2.0"}
     chk = check_system(sc.system)
-    conns = {(c.dst_inst, c.dst_var): (c.src_inst, c.src_var) for c in chk["connections"]}
+    conns = {(c.dst_inst, c.dst_var): (c.src_inst, c.src_var) for c in chk.connections}
     # FMI 3.0 Float64 and FMI 2.0 Real connect by name like any two Reals.
     assert conns[("plant", "F_trolley")] == ("controller", "F_trolley")
     assert conns[("controller", "l_rope")] == ("plant", "l_rope")

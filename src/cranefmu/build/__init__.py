@@ -26,11 +26,8 @@ FMI 3.0 (:mod:`cranefmu.build.fmi3`)
 
 from __future__ import annotations
 
-import os
-import shutil
 import sys
 import tempfile
-import zipfile
 from pathlib import Path
 
 from ..runtime.fmus import FMU_MODULES, fmu_class
@@ -39,10 +36,12 @@ from .bundle import (
     ENTRY_PRELUDE,
     RUNTIME_DIR,
     available_fmus,
+    build_raw,
     bundled_files,
     check_pythonfmu,
     entry_script,
     package_tag,
+    rewrite_fmu,
 )
 from .model_description import patch_model_description
 from .native import (
@@ -86,39 +85,24 @@ def build_fmu(name: str, out_dir: Path | str, native: bool | None = None) -> Pat
     out_dir.mkdir(parents=True, exist_ok=True)
     tag = package_tag()
     cls = fmu_class(name)
+    binary = f"binaries/linux64/{name}.so"
     with tempfile.TemporaryDirectory(prefix="cranefmu_build_") as tmp:
         tmpd = Path(tmp)
-        pkg = tmpd / tag
-        for src in bundled_files():
-            dst = pkg / src.relative_to(RUNTIME_DIR)
-            dst.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(src, dst)
-        script = tmpd / f"{name}_{tag.split('_')[-1]}.py"
-        script.write_text(entry_script(name, tag, script.name))
-        saved_path = list(sys.path)
-        try:
-            raw = FmuBuilder.build_FMU(script, dest=tmpd / "raw" / f"{name}.fmu",
-                                       project_files=[pkg])
-        finally:
-            sys.path[:] = saved_path
-            for mod in [m for m in sys.modules if m == script.stem or m.startswith(tag)]:
-                del sys.modules[mod]
+        script = f"{name}_{tag.split('_')[-1]}.py"
+        raw = build_raw(lambda entry, files: FmuBuilder.build_FMU(
+            entry, dest=tmpd / "raw" / f"{name}.fmu", project_files=files),
+            tmpd, tag, script, entry_script(name, tag, script))
         wrapper = wrapper_bytes(support.compiler or "", support.libpython, support.soname,
-                                 NATIVE_SOURCE.read_bytes()) if use_native else None
-        dest = out_dir / f"{name}.fmu"
-        tmp_dest = out_dir / f".{name}.fmu.tmp"
-        with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(tmp_dest, "w",
-                                                          zipfile.ZIP_DEFLATED) as zout:
-            for info in zin.infolist():
-                data = zin.read(info.filename)
-                if info.filename == "modelDescription.xml":
-                    data = patch_model_description(data, cls, tag, wrapper is not None)
-                elif wrapper is not None and info.filename == f"binaries/linux64/{name}.so":
-                    zout.writestr(f"binaries/linux64/{name}.pythonfmu.so", data)
-                    data = wrapper
-                zout.writestr(info.filename, data)
-        os.replace(tmp_dest, dest)
-    return dest
+                                NATIVE_SOURCE.read_bytes()) if use_native else None
+
+        def change(member: str, data: bytes) -> list[tuple[str, bytes]]:
+            if member == "modelDescription.xml":
+                return [(member, patch_model_description(data, cls, tag, wrapper is not None))]
+            if wrapper is not None and member == binary:
+                return [(f"binaries/linux64/{name}.pythonfmu.so", data), (member, wrapper)]
+            return [(member, data)]
+
+        return rewrite_fmu(raw, out_dir / f"{name}.fmu", change)
 
 
 def build_all(out_dir: Path | str, names: list[str] | None = None,

@@ -12,6 +12,11 @@ tag, so every FMU of one build bundles the same file set.
 from __future__ import annotations
 
 import hashlib
+import os
+import shutil
+import sys
+import zipfile
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from .. import __version__
@@ -75,6 +80,42 @@ def check_pythonfmu() -> None:
             f"pythonfmu {PYTHONFMU_VERSION} (all pythonfmu FMUs in one process share one "
             "pythonfmu package, and the C binary and the package must match)"
         )
+
+
+def build_raw(build: Callable[[Path, list[Path]], Path], tmpd: Path, tag: str, script: str,
+              source: str) -> Path:
+    """Stage the bundled package and the entry module ``script`` (text ``source``) in
+    ``tmpd`` and run an FMI library's builder on them, ``build(entry, project_files) ->
+    FMU``; the process's ``sys.path`` and ``sys.modules`` are left as they were (the
+    builder imports the entry module and the bundle)."""
+    pkg = tmpd / tag
+    for src in bundled_files():
+        dst = pkg / src.relative_to(RUNTIME_DIR)
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(src, dst)
+    entry = tmpd / script
+    entry.write_text(source)
+    saved_path = list(sys.path)
+    try:
+        return build(entry, [pkg])
+    finally:
+        sys.path[:] = saved_path
+        for mod in [m for m in sys.modules if m == entry.stem or m.startswith(tag)]:
+            del sys.modules[mod]
+
+
+def rewrite_fmu(raw: Path, dest: Path,
+                change: Callable[[str, bytes], Iterable[tuple[str, bytes]]]) -> Path:
+    """Write ``dest`` from the FMU ``raw``, member by member through ``change(name, data) ->
+    members to write`` (none drops it), atomically (a reader never sees half an FMU)."""
+    tmp_dest = dest.with_name(f".{dest.name}.tmp")
+    with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(tmp_dest, "w",
+                                                      zipfile.ZIP_DEFLATED) as zout:
+        for info in zin.infolist():
+            for name, data in change(info.filename, zin.read(info.filename)):
+                zout.writestr(name, data)
+    os.replace(tmp_dest, dest)
+    return dest
 
 
 #: Source of the entry modules' path fix (the FMI 2.0 and the FMI 3.0 entry modules).

@@ -29,23 +29,16 @@ Native wrapper (Linux)
 
 from __future__ import annotations
 
-import functools
-import math
-import os
-import shutil
-import subprocess
-import sys
 import tempfile
 import xml.etree.ElementTree as ET
-import zipfile
 from pathlib import Path
 from typing import Any
 
 from .. import __version__
 from ..runtime.fmus import FMU_MODULES, fmu_class
-from .bundle import RUNTIME_DIR, USE_OWN_COPY, available_fmus, bundled_files, package_tag
-from .model_description import _fmt
-from .native import NativeSupport, native_support
+from .bundle import USE_OWN_COPY, available_fmus, build_raw, package_tag, rewrite_fmu
+from .model_description import _fmt, place_units_and_experiment, set_unit_and_range
+from .native import NativeSupport, native_support, wrapper_bytes
 from .units import Dimension, parse_unit
 
 #: The pythonfmu3 release whose C binary and Python package the FMI 3.0 FMUs are built with.
@@ -139,40 +132,16 @@ def patch_model_description3(xml: bytes, cls: Any, tag: str, native: bool) -> by
             units["s"] = parse_unit("s")
             var.attrib.pop("start", None)
             continue
-        spec = specs.get(name)
-        if spec is None or not getattr(spec, "unit", ""):
-            raise ValueError(f"{cls.__name__}: Float64 variable '{name}' has no unit in the "
-                             "class's PARAMS/INPUTS/OUTPUTS tables (variable_specs)")
-        try:
-            units[spec.unit] = parse_unit(spec.unit)
-        except ValueError as exc:
-            raise ValueError(f"{cls.__name__}: variable '{name}': {exc}") from None
-        var.set("unit", spec.unit)
-        lo, hi = getattr(spec, "min", -math.inf), getattr(spec, "max", math.inf)
-        if math.isfinite(lo):
-            var.set("min", _fmt(lo))
-        if math.isfinite(hi):
-            var.set("max", _fmt(hi))
+        set_unit_and_range(var, cls, name, units)
         if var.get("causality") == "output":
             var.set("initial", "calculated")
             var.attrib.pop("start", None)
         else:
             # The start the binding declares, exactly (pythonfmu3 writes %.16g).
+            spec = specs[name]
             var.set("start", _fmt(getattr(spec, "default", getattr(spec, "start", 0.0))))
 
-    # Schema order: CoSimulation, UnitDefinitions, TypeDefinitions, LogCategories,
-    # DefaultExperiment, ModelVariables, ModelStructure.
-    for old in root.findall("UnitDefinitions") + root.findall("DefaultExperiment"):
-        root.remove(old)
-    ud = ET.Element("UnitDefinitions")
-    for uname in sorted(units):
-        u = ET.SubElement(ud, "Unit", {"name": uname})
-        ET.SubElement(u, "BaseUnit", units[uname].base_unit_attrib())
-    root.insert(list(root).index(cs) + 1, ud)
-    de = ET.Element("DefaultExperiment", {"startTime": "0.0",
-                                          "stopTime": _fmt(cls.DEFAULT_STOP),
-                                          "stepSize": _fmt(cls.DEFAULT_STEP)})
-    root.insert(list(root).index(mv), de)
+    place_units_and_experiment(root, units, cls)
 
     old_ms = root.find("ModelStructure")
     if old_ms is not None:
@@ -191,36 +160,11 @@ def patch_model_description3(xml: bytes, cls: Any, tag: str, native: bool) -> by
 
 # -- native wrapper -----------------------------------------------------------------------
 
-def compile_wrapper3(dest: Path, support: NativeSupport | None = None) -> Path:
-    """Compile ``native/fmi3_wrapper.c`` into the shared library ``dest``.
-
-    Raises:
-        RuntimeError: No compiler, or compilation failed (message has the compiler output).
-    """
-    support = support or native_support()
-    if not support.enabled:
-        raise RuntimeError("no C compiler for the native wrapper: " + "; ".join(support.notes))
-    cmd = [
-        support.compiler or "cc", "-shared", "-fPIC", "-O2", "-fvisibility=hidden",
-        f'-DCRANEFMU_LIBPYTHON="{support.libpython}"',
-        f'-DCRANEFMU_LIBPYTHON_SONAME="{support.soname}"', f"-I{fmi3_headers()}",
-        "-o", str(dest), str(NATIVE_SOURCE3), "-ldl", "-lpthread",
-    ]
-    res = subprocess.run(cmd, capture_output=True, text=True, check=False)
-    if res.returncode != 0:
-        raise RuntimeError(f"compiling the FMI 3.0 native wrapper failed ({' '.join(cmd)}):\n"
-                           f"{res.stdout}{res.stderr}")
-    return dest
-
-
-@functools.lru_cache(maxsize=4)
-def _wrapper3_bytes(compiler: str, libpython: str, soname: str, source: bytes) -> bytes:
-    """The compiled wrapper, once per process and configuration (it serves every FMU)."""
-    del source  # part of the cache key only: an edited wrapper is compiled again
-    with tempfile.TemporaryDirectory(prefix="cranefmu_native3_") as tmp:
-        lib = compile_wrapper3(Path(tmp) / "wrapper.so",
-                               NativeSupport(compiler or None, libpython, soname))
-        return lib.read_bytes()
+def wrapper3_bytes(support: NativeSupport) -> bytes:
+    """The compiled FMI 3.0 wrapper (once per process and configuration)."""
+    return wrapper_bytes(support.compiler or "", support.libpython, support.soname,
+                         NATIVE_SOURCE3.read_bytes(), NATIVE_SOURCE3,
+                         (f"-I{fmi3_headers()}",))
 
 
 # -- building -----------------------------------------------------------------------------
@@ -269,40 +213,24 @@ def build_fmu3(name: str, out_dir: Path | str, native: bool | None = None) -> Pa
     binary = f"binaries/{PLATFORM}/{name}.so"
     with tempfile.TemporaryDirectory(prefix="cranefmu_build3_") as tmp:
         tmpd = Path(tmp)
-        pkg = tmpd / tag
-        for src in bundled_files():
-            dst = pkg / src.relative_to(RUNTIME_DIR)
-            dst.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(src, dst)
         # Not the FMI 2.0 entry module's name: both run in one process (a mixed system), and
         # the libraries import the entry module by name.
-        script = tmpd / f"{name}_fmi3_{tag.split('_')[-1]}.py"
-        script.write_text(_entry_script3(name, tag, script.name))
-        saved_path = list(sys.path)
-        try:
-            raw = FmuBuilder.build_FMU(script, dest=tmpd / "raw", project_files=[pkg])
-        finally:
-            sys.path[:] = saved_path
-            for mod in [m for m in sys.modules if m == script.stem or m.startswith(tag)]:
-                del sys.modules[mod]
-        wrapper = _wrapper3_bytes(support.compiler or "", support.libpython, support.soname,
-                                  NATIVE_SOURCE3.read_bytes()) if use_native else None
-        dest = out_dir / f"{name}.fmu"
-        tmp_dest = out_dir / f".{name}.fmu.tmp"
-        with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(tmp_dest, "w",
-                                                          zipfile.ZIP_DEFLATED) as zout:
-            for info in zin.infolist():
-                if info.filename.startswith("sources/"):
-                    continue
-                data = zin.read(info.filename)
-                if info.filename == "modelDescription.xml":
-                    data = patch_model_description3(data, cls, tag, wrapper is not None)
-                elif wrapper is not None and info.filename == binary:
-                    zout.writestr(f"binaries/{PLATFORM}/{name}.pythonfmu3.so", data)
-                    data = wrapper
-                zout.writestr(info.filename, data)
-        os.replace(tmp_dest, dest)
-    return dest
+        script = f"{name}_fmi3_{tag.split('_')[-1]}.py"
+        raw = build_raw(lambda entry, files: FmuBuilder.build_FMU(
+            entry, dest=tmpd / "raw", project_files=files),
+            tmpd, tag, script, _entry_script3(name, tag, script))
+        wrapper = wrapper3_bytes(support) if use_native else None
+
+        def change(member: str, data: bytes) -> list[tuple[str, bytes]]:
+            if member.startswith("sources/"):
+                return []
+            if member == "modelDescription.xml":
+                return [(member, patch_model_description3(data, cls, tag, wrapper is not None))]
+            if wrapper is not None and member == binary:
+                return [(f"binaries/{PLATFORM}/{name}.pythonfmu3.so", data), (member, wrapper)]
+            return [(member, data)]
+
+        return rewrite_fmu(raw, out_dir / f"{name}.fmu", change)
 
 
 def build_all3(out_dir: Path | str, names: list[str] | None = None,

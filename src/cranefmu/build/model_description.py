@@ -24,6 +24,47 @@ def _fmt(value: float) -> str:
     return repr(float(value))
 
 
+def set_unit_and_range(el: ET.Element, cls: type, name: str,
+                       units: dict[str, Dimension]) -> None:
+    """Put the unit and the finite range of variable ``name`` from ``cls``'s tables on the
+    element ``el`` (FMI 2.0's ``<Real>``, FMI 3.0's ``<Float64>``); collect the unit.
+
+    Raises:
+        ValueError: The tables give the variable no unit, or the unit does not parse.
+    """
+    spec = cls.variable_specs().get(name)
+    if spec is None or not getattr(spec, "unit", ""):
+        raise ValueError(f"{cls.__name__}: Real variable '{name}' has no unit in the "
+                         "class's PARAMS/INPUTS/OUTPUTS tables (variable_specs)")
+    try:
+        units[spec.unit] = parse_unit(spec.unit)
+    except ValueError as exc:
+        raise ValueError(f"{cls.__name__}: variable '{name}': {exc}") from None
+    el.set("unit", spec.unit)
+    lo, hi = getattr(spec, "min", -math.inf), getattr(spec, "max", math.inf)
+    if math.isfinite(lo):
+        el.set("min", _fmt(lo))
+    if math.isfinite(hi):
+        el.set("max", _fmt(hi))
+
+
+def place_units_and_experiment(root: ET.Element, units: dict[str, Dimension],
+                               cls: type) -> None:
+    """Replace ``UnitDefinitions`` (after ``CoSimulation``) and ``DefaultExperiment``
+    (before ``ModelVariables``) in schema order (the same in FMI 2.0 and 3.0)."""
+    for old in root.findall("UnitDefinitions") + root.findall("DefaultExperiment"):
+        root.remove(old)
+    ud = ET.Element("UnitDefinitions")
+    for uname in sorted(units):
+        u = ET.SubElement(ud, "Unit", {"name": uname})
+        ET.SubElement(u, "BaseUnit", units[uname].base_unit_attrib())
+    root.insert(list(root).index(root.find("CoSimulation")) + 1, ud)
+    de = ET.Element("DefaultExperiment", {"startTime": "0.0",
+                                          "stopTime": _fmt(cls.DEFAULT_STOP),
+                                          "stepSize": _fmt(cls.DEFAULT_STEP)})
+    root.insert(list(root).index(root.find("ModelVariables")), de)
+
+
 def patch_model_description(xml: bytes, cls: type[CraneSlave], tag: str, native: bool
                             ) -> bytes:
     """Complete pythonfmu's modelDescription.xml (see the module docstring).
@@ -41,7 +82,6 @@ def patch_model_description(xml: bytes, cls: type[CraneSlave], tag: str, native:
         ValueError: A Real variable without a unit in the class's tables, or a bad unit.
     """
     root = ET.fromstring(xml)
-    specs = cls.variable_specs()
     root.set("generationTool", f"cranefmu {__version__} (bundle {tag}, PythonFMU "
                                f"{PYTHONFMU_VERSION}{', native wrapper' if native else ''})")
     desc = re.sub(r" \[cranefmu [^\]]*\]$", "", root.get("description") or cls.__name__)
@@ -72,37 +112,12 @@ def patch_model_description(xml: bytes, cls: type[CraneSlave], tag: str, native:
         real = sv.find("Real")
         if real is None:
             continue
-        spec = specs.get(name)
-        if spec is None or not getattr(spec, "unit", ""):
-            raise ValueError(f"{cls.__name__}: Real variable '{name}' has no unit in the "
-                             "class's PARAMS/INPUTS/OUTPUTS tables (variable_specs)")
-        try:
-            units[spec.unit] = parse_unit(spec.unit)
-        except ValueError as exc:
-            raise ValueError(f"{cls.__name__}: variable '{name}': {exc}") from None
-        real.set("unit", spec.unit)
-        lo, hi = getattr(spec, "min", -math.inf), getattr(spec, "max", math.inf)
-        if math.isfinite(lo):
-            real.set("min", _fmt(lo))
-        if math.isfinite(hi):
-            real.set("max", _fmt(hi))
+        set_unit_and_range(real, cls, name, units)
         if sv.get("causality") == "output":
             sv.set("initial", "calculated")
             real.attrib.pop("start", None)
 
-    # Schema order: CoSimulation, UnitDefinitions, TypeDefinitions, LogCategories,
-    # DefaultExperiment, VendorAnnotations, ModelVariables, ModelStructure.
-    for old in root.findall("UnitDefinitions") + root.findall("DefaultExperiment"):
-        root.remove(old)
-    ud = ET.Element("UnitDefinitions")
-    for uname in sorted(units):
-        u = ET.SubElement(ud, "Unit", {"name": uname})
-        ET.SubElement(u, "BaseUnit", units[uname].base_unit_attrib())
-    root.insert(list(root).index(cs) + 1, ud)
-    de = ET.Element("DefaultExperiment", {"startTime": "0.0",
-                                          "stopTime": _fmt(cls.DEFAULT_STOP),
-                                          "stepSize": _fmt(cls.DEFAULT_STEP)})
-    root.insert(list(root).index(mv), de)
+    place_units_and_experiment(root, units, cls)
 
     old_ms = root.find("ModelStructure")
     if old_ms is not None:

@@ -19,6 +19,7 @@ import subprocess
 import sys
 import sysconfig
 import tempfile
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -111,8 +112,21 @@ def pythonfmu_binary() -> Path:
             / "libpythonfmu-export.so")
 
 
-def compile_wrapper(dest: Path, support: NativeSupport | None = None) -> Path:
-    """Compile ``native/fmi2_wrapper.c`` into the shared library ``dest``.
+def _fmi2_flags() -> list[str]:
+    """Compiler flags of ``native/fmi2_wrapper.c`` beyond the common ones."""
+    syms = elf_symbols(pythonfmu_binary(), {"fmi2Instantiate", "finalizePythonInterpreter"})
+    # See release_py_state in fmi2_wrapper.c: pythonfmu's exit-time double free.
+    if len(syms) == 2:
+        offset = syms["finalizePythonInterpreter"] - syms["fmi2Instantiate"]
+        return [f"-DCRANEFMU_FINALIZE_DELTA={offset}"]
+    return []
+
+
+def compile_wrapper(dest: Path, support: NativeSupport | None = None, *,
+                    source: Path = NATIVE_SOURCE, flags: Sequence[str] | None = None) -> Path:
+    """Compile a native wrapper (default ``native/fmi2_wrapper.c``) into the shared library
+    ``dest``; ``flags`` are the source's own compiler flags (default: the FMI 2.0
+    wrapper's).
 
     Raises:
         RuntimeError: No compiler, or compilation failed (message has the compiler output).
@@ -120,17 +134,12 @@ def compile_wrapper(dest: Path, support: NativeSupport | None = None) -> Path:
     support = support or native_support()
     if not support.enabled:
         raise RuntimeError("no C compiler for the native wrapper: " + "; ".join(support.notes))
-    syms = elf_symbols(pythonfmu_binary(), {"fmi2Instantiate", "finalizePythonInterpreter"})
-    # See release_py_state in fmi2_wrapper.c: pythonfmu's exit-time double free.
-    delta = []
-    if len(syms) == 2:
-        offset = syms["finalizePythonInterpreter"] - syms["fmi2Instantiate"]
-        delta = [f"-DCRANEFMU_FINALIZE_DELTA={offset}"]
     cmd = [
         support.compiler or "cc", "-shared", "-fPIC", "-O2", "-fvisibility=hidden",
         f'-DCRANEFMU_LIBPYTHON="{support.libpython}"',
-        f'-DCRANEFMU_LIBPYTHON_SONAME="{support.soname}"', *delta,
-        "-o", str(dest), str(NATIVE_SOURCE), "-ldl", "-lpthread",
+        f'-DCRANEFMU_LIBPYTHON_SONAME="{support.soname}"',
+        *(_fmi2_flags() if flags is None else flags),
+        "-o", str(dest), str(source), "-ldl", "-lpthread",
     ]
     res = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if res.returncode != 0:
@@ -139,12 +148,15 @@ def compile_wrapper(dest: Path, support: NativeSupport | None = None) -> Path:
     return dest
 
 
-@functools.lru_cache(maxsize=4)
-def wrapper_bytes(compiler: str, libpython: str, soname: str, source: bytes) -> bytes:
-    """The compiled wrapper, once per process and configuration (it serves every FMU)."""
-    del source  # part of the cache key only: an edited wrapper is compiled again
+@functools.lru_cache(maxsize=8)
+def wrapper_bytes(compiler: str, libpython: str, soname: str, source: bytes,
+                  path: Path = NATIVE_SOURCE, flags: tuple[str, ...] | None = None) -> bytes:
+    """The compiled wrapper ``path``, once per process and configuration (it serves every
+    FMU); ``source`` is its text, so that an edited wrapper is compiled again."""
+    del source  # part of the cache key only
     with tempfile.TemporaryDirectory(prefix="cranefmu_native_") as tmp:
         lib = compile_wrapper(Path(tmp) / "wrapper.so",
-                              NativeSupport(compiler or None, libpython, soname))
+                              NativeSupport(compiler or None, libpython, soname),
+                              source=path, flags=flags)
         return lib.read_bytes()
 
