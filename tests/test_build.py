@@ -241,13 +241,19 @@ def test_without_a_compiler_the_plain_fmu_is_built_and_explained(monkeypatch, tm
         plain.free()
 
 
+@pytest.mark.slow
 def test_cli_build_into_a_folder(tmp_path: Path) -> None:
+    """`cranefmu build --only Drive`: the FMI 2.0 and the FMI 3.0 Drive (two builds: slow)."""
     res = subprocess.run([sys.executable, "-m", "cranefmu", "build", "--out", str(tmp_path),
                           "--only", "Drive"], capture_output=True, text=True, timeout=120,
                          check=False)
     assert res.returncode == 0, res.stderr
     assert (tmp_path / "Drive.fmu").exists() and "Drive.fmu" in res.stdout
     assert validate_fmu(str(tmp_path / "Drive.fmu")) == []
+    # ... and the FMI 3.0 version next to it, in fmi3/.
+    fmu3 = tmp_path / "fmi3" / "Drive.fmu"
+    assert str(fmu3) in res.stdout and validate_fmu(str(fmu3)) == []
+    assert 'fmiVersion="3.0"' in zipfile.ZipFile(fmu3).read("modelDescription.xml").decode()
 
 
 def test_every_fmu_module_in_the_checkout_is_built(fmu_paths) -> None:
