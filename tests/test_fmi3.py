@@ -353,3 +353,16 @@ def test_fmi3_state_bytes_round_trip_and_refuse_other_models() -> None:
         p3._set_fmu_state(state)
     with pytest.raises(CraneError, match="not an FMU state"):
         p3._set_fmu_state(p3._fmu_state_from_bytes(b"[1, 2]"))
+
+
+def test_fmi3_fmu_runs_where_pythonfmu_cannot_be_imported(fmu3_paths) -> None:
+    """An FMI 3.0 FMU carries pythonfmu3 only: it must not need pythonfmu (FMI 2.0)."""
+    import sys
+
+    code = ("import sys; sys.modules['pythonfmu'] = None; import fmpy; "
+            f"r = fmpy.simulate_fmu({str(fmu3_paths['Drive'])!r}, stop_time=0.05, "
+            "start_values={'F_ref': 10.0}); print(r['F'][-1])")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, check=False)
+    assert res.returncode == 0, res.stderr
+    assert float(res.stdout.split()[-1]) == pytest.approx(10.0 * (1 - math.exp(-0.05 / 0.01)))
