@@ -140,3 +140,23 @@ def test_export_ssp_writes_the_fmi3_fmus(both_dirs, tmp_path) -> None:
     assert 'unit="N"' in ssd and "<ssc:Real" in ssd and "Float64" not in ssd
     desc = read_ssp(out)
     assert len(desc.components) == 3
+
+
+def test_fmi3_boolean_and_int32_ports_through_the_master(tmp_path) -> None:
+    """FMI 3.0 Booleans are 1-byte C bools and Int32 the master's Integer: a.nb -> b.b and
+    a.j -> b.i between two instances of a test FMU (tests/fmus_for_tests/typed3.py)."""
+    from fmus_for_tests import build_test_fmu3
+
+    fmu = build_test_fmu3("typed3", tmp_path)
+    md = read_model_description(fmu)
+    assert {v.name: v.type for v in md.modelVariables if v.name in ("b", "i", "y")} == \
+        {"b": "Boolean", "i": "Integer", "y": "Real"}  # in the master's type names
+    system = System(fmus=[FmuSpec("a", fmu, {"b": True, "i": 3}), FmuSpec("c", fmu)],
+                    connections=[("a.nb", "c.b"), ("a.j", "c.i")], auto_connect=False,
+                    step=0.1, stop=0.3, record=["a.nb", "a.j", "c.b", "c.i", "c.y", "c.nb",
+                                                "c.j"])
+    r = simulate_system(system)
+    last = {name: r[name][-1] for name in r.columns}
+    # a: b = True, i = 3 -> nb = False, j = 7; c reads them in the same step (a first).
+    assert last == {"a.nb": 0.0, "a.j": 7.0, "c.b": 0.0, "c.i": 7.0, "c.y": 7.0,
+                    "c.nb": 1.0, "c.j": 15.0}

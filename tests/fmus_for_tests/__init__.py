@@ -19,3 +19,17 @@ def build_test_fmu(name: str, out_dir: Path) -> Path:
         sys.path[:] = saved
         sys.modules.pop(name, None)
     return Path(fmu)
+
+
+def build_test_fmu3(name: str, out_dir: Path) -> Path:
+    """Build ``<name>.py`` of this folder as a plain pythonfmu3 (FMI 3.0) FMU into ``out_dir``
+    (no native wrapper: for Python hosts only)."""
+    from pythonfmu3.builder import FmuBuilder
+
+    saved = list(sys.path)
+    try:
+        fmu = FmuBuilder.build_FMU(HERE / f"{name}.py", dest=out_dir, needsExecutionTool=False)
+    finally:
+        sys.path[:] = saved
+        sys.modules.pop(name, None)
+    return Path(fmu)
