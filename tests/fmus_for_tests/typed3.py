@@ -3,7 +3,7 @@
 ``nb = not b``, ``j = 2 i + 1``, ``y = i + (1 if b else 0)``, computed in doStep.
 """
 
-from pythonfmu3 import Boolean, Fmi3Causality, Fmi3Slave, Fmi3Variability, Float64, Int32
+from pythonfmu3 import Boolean, Float64, Fmi3Causality, Fmi3Slave, Fmi3Variability, Int32
 
 
 class Typed3(Fmi3Slave):
