@@ -160,3 +160,16 @@ def test_fmi3_boolean_and_int32_ports_through_the_master(tmp_path) -> None:
     # a: b = True, i = 3 -> nb = False, j = 7; c reads them in the same step (a first).
     assert last == {"a.nb": 0.0, "a.j": 7.0, "c.b": 0.0, "c.i": 7.0, "c.y": 7.0,
                     "c.nb": 1.0, "c.j": 15.0}
+
+
+def test_libcosim_refuses_an_archive_with_fmi3_fmus_instead_of_crashing(both_dirs,
+                                                                       tmp_path) -> None:
+    from cranefmu.cosim.osp import OspError, simulate_ssp_libcosim
+    from cranefmu.cosim.ssp import export_ssp
+
+    sc = load_config(REFERENCE, {"stop": 0.01,
+                                 "fmus.plant.path": "../fmus/fmi3/CranePlant.fmu"},
+                     fmu_dir=both_dirs)
+    out = export_ssp(sc.system, tmp_path / "mixed.ssp")
+    with pytest.raises(OspError, match=r"FMI 3.0 here: plant \(resources/CranePlant.fmu\)"):
+        simulate_ssp_libcosim(out)

@@ -12,6 +12,9 @@ libcosimpy calls a user of another tool would write.
 
 from __future__ import annotations
 
+import io
+import xml.etree.ElementTree as ET
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +39,22 @@ def _quiet_logging() -> None:
     log_output_level(CosimLogLevel.WARNING)
 
 
+def _refuse_fmi3(ssp: Path, desc: Any) -> None:
+    """libcosimpy 0.0.6 does not load FMI 3.0 FMUs, and trying ends the process (a segfault
+    in cosim_execution_add_slave, measured): refuse such an archive before libcosim sees it."""
+    fmi3 = []
+    with zipfile.ZipFile(ssp) as z:
+        for c in desc.components:
+            with zipfile.ZipFile(io.BytesIO(z.read(c.source))) as fmu:
+                version = ET.fromstring(fmu.read("modelDescription.xml")).get("fmiVersion", "")
+            if version.startswith("3."):
+                fmi3.append(f"{c.name} ({c.source})")
+    if fmi3:
+        raise OspError(f"{ssp.name}: libcosim (libcosimpy 0.0.6) does not load FMI 3.0 FMUs; "
+                       f"FMI 3.0 here: {', '.join(fmi3)}. Export the scenario with FMI 2.0 "
+                       "FMUs for libcosim (e.g. --fmu-dir fmus)")
+
+
 def simulate_ssp_libcosim(ssp: Path | str, *, record: list[str] | None = None,
                           step: float | None = None, stop: float | None = None) -> Results:
     """Run ``ssp`` in libcosim from its DefaultExperiment start to ``stop``.
@@ -52,7 +71,8 @@ def simulate_ssp_libcosim(ssp: Path | str, *, record: list[str] | None = None,
         cannot return the initial sample), ``meta["tool"] = "libcosim"``.
 
     Raises:
-        OspError: The archive does not load, a variable is unknown, or a step fails.
+        OspError: The archive does not load, has FMI 3.0 FMUs, a variable is unknown, or a
+            step fails.
     """
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
@@ -60,6 +80,7 @@ def simulate_ssp_libcosim(ssp: Path | str, *, record: list[str] | None = None,
 
     ssp = Path(ssp).resolve()
     desc = read_ssp(ssp)
+    _refuse_fmi3(ssp, desc)
     h = step if step is not None else desc.step
     t_end = stop if stop is not None else desc.stop
     if h is None or not h > 0:
