@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -182,7 +183,9 @@ def test_real_without_unit_is_a_build_error(fmu_paths) -> None:
 
 
 def test_patching_is_idempotent(fmu_paths) -> None:
-    from cranefmu.runtime.fmus.drive_fmu import Drive
+    from cranefmu.runtime.fmus import fmu_class
+
+    Drive = fmu_class("Drive")
 
     xml = zipfile.ZipFile(fmu_paths["Drive"]).read("modelDescription.xml")
     twice = patch_model_description(xml, Drive, package_tag(), native=True)
@@ -191,6 +194,12 @@ def test_patching_is_idempotent(fmu_paths) -> None:
     assert len(b.find("ModelStructure").find("Outputs")) == 1
     assert b.get("description") == a.get("description")
     assert b.find("DefaultExperiment").attrib == a.find("DefaultExperiment").attrib
+
+
+def test_the_pythonfmu_pin_of_the_project_is_the_version_the_build_requires() -> None:
+    pyproject = (Path(__file__).resolve().parents[1] / "pyproject.toml").read_text()
+    pins = re.findall(r'"pythonfmu\s*([=<>!~]=?)\s*([^"]+)"', pyproject)
+    assert pins == [("==", build.PYTHONFMU_VERSION)]
 
 
 def test_build_refuses_another_pythonfmu(monkeypatch, tmp_path: Path) -> None:
@@ -204,12 +213,12 @@ def test_build_refuses_another_pythonfmu(monkeypatch, tmp_path: Path) -> None:
 def test_without_a_compiler_the_plain_fmu_is_built_and_explained(monkeypatch, tmp_path: Path,
                                                                  capsys) -> None:
     monkeypatch.delenv("CC", raising=False)
-    monkeypatch.setattr(build.shutil, "which", lambda name: None)
+    monkeypatch.setattr(shutil, "which", lambda name: None)
     support = build.native_support()
     assert not support.enabled
     notes = " ".join(support.notes)
     assert "C hosts" in notes and "fmi2Discard" in notes and "fmi2Fatal" in notes
-    (path,) = build.build_all(tmp_path, ["Drive"])
+    (path,) = build.build_all(tmp_path, ["Drive"], fmi_versions=(2,))
     assert "fmi2Discard" in capsys.readouterr().err
     names = zipfile.ZipFile(path).namelist()
     assert "binaries/linux64/Drive.so" in names
@@ -239,13 +248,19 @@ def test_without_a_compiler_the_plain_fmu_is_built_and_explained(monkeypatch, tm
         plain.free()
 
 
+@pytest.mark.slow
 def test_cli_build_into_a_folder(tmp_path: Path) -> None:
+    """`cranefmu build --only Drive`: the FMI 2.0 and the FMI 3.0 Drive (two builds: slow)."""
     res = subprocess.run([sys.executable, "-m", "cranefmu", "build", "--out", str(tmp_path),
                           "--only", "Drive"], capture_output=True, text=True, timeout=120,
                          check=False)
     assert res.returncode == 0, res.stderr
     assert (tmp_path / "Drive.fmu").exists() and "Drive.fmu" in res.stdout
     assert validate_fmu(str(tmp_path / "Drive.fmu")) == []
+    # ... and the FMI 3.0 version next to it, in fmi3/.
+    fmu3 = tmp_path / "fmi3" / "Drive.fmu"
+    assert str(fmu3) in res.stdout and validate_fmu(str(fmu3)) == []
+    assert 'fmiVersion="3.0"' in zipfile.ZipFile(fmu3).read("modelDescription.xml").decode()
 
 
 def test_every_fmu_module_in_the_checkout_is_built(fmu_paths) -> None:
@@ -258,7 +273,9 @@ def test_fmu_warns_when_another_pythonfmu_serves_it(monkeypatch) -> None:
     import pythonfmu
     from pythonfmu.enums import Fmi2Status
 
-    from cranefmu.runtime.fmus.drive_fmu import Drive
+    from cranefmu.runtime.fmus import fmu_class
+
+    Drive = fmu_class("Drive")
 
     assert not [m for m in Drive(instance_name="ok").log_queue if m.status == Fmi2Status.warning]
     monkeypatch.setattr(pythonfmu, "__version__", "0.6.9")
@@ -269,7 +286,9 @@ def test_fmu_warns_when_another_pythonfmu_serves_it(monkeypatch) -> None:
 
 def test_non_json_hidden_state_is_refused_with_a_clear_message() -> None:
     from cranefmu.runtime.errors import CraneError
-    from cranefmu.runtime.fmus.drive_fmu import Drive
+    from cranefmu.runtime.fmus import fmu_class
+
+    Drive = fmu_class("Drive")
 
     d = Drive(instance_name="x")
     d.exit_initialization_mode()

@@ -44,7 +44,9 @@ Overrides (:func:`load_config`): a mapping applied to the parsed file before che
 (``"stop": 2.0``) or ``"simulation.key"`` / ``"metrics.key"`` sets that key;
 ``"fmus.inst.path"`` (any dotted path starting with a section name) sets that entry; a
 nested dict is merged. ``fmu_dir`` replaces the folder of every FMU path whose folder is
-named ``fmus`` (``../fmus/CranePlant.fmu`` -> ``<fmu_dir>/CranePlant.fmu``).
+named ``fmus`` (``../fmus/CranePlant.fmu`` -> ``<fmu_dir>/CranePlant.fmu``), and of the
+FMI 3.0 FMUs in its ``fmi3`` folder (``../fmus/fmi3/CranePlant.fmu`` ->
+``<fmu_dir>/fmi3/CranePlant.fmu``). A path may name an FMI 2.0 or an FMI 3.0 FMU.
 """
 
 from __future__ import annotations
@@ -185,17 +187,14 @@ def apply_overrides(tree: dict[str, Any], overrides: Mapping[str, Any]) -> dict[
         if not isinstance(key, str) or not key:
             raise ValueError(f"override key {key!r} must be a non-empty string")
         parts = key.split(".")
-        if parts[0] in _TOP_KEYS:
-            _set_path(out, parts, value)
-        elif len(parts) == 1 and key in SIMULATION_KEYS:
-            _set_path(out, ["simulation", key], value)
-        elif len(parts) == 2:
+        if is_parameter_override(key):
             _set_path(out, ["fmus", parts[0], "parameters", parts[1]], value)
-        else:
-            raise ValueError(
-                f"override {key!r}: expected 'instance.parameter', a simulation key "
-                f"({', '.join(SIMULATION_KEYS)}) or a dotted path starting with one of "
-                f"{', '.join(_TOP_KEYS)}")
+        elif parts[0] in _TOP_KEYS:
+            _set_path(out, parts, value)
+        elif key in SIMULATION_KEYS:
+            _set_path(out, ["simulation", key], value)
+        else:  # fmu_dir: not part of the tree
+            raise ValueError(f"override {key!r}: pass it as load_config's fmu_dir")
     return out
 
 
@@ -254,6 +253,8 @@ def _resolve_fmu_path(raw: str, base: Path, fmu_dir: Path | None) -> Path:
     p = Path(raw)
     if fmu_dir is not None and p.parent.name == "fmus":
         return (Path(fmu_dir) / p.name).resolve()
+    if fmu_dir is not None and p.parent.name == "fmi3" and p.parent.parent.name == "fmus":
+        return (Path(fmu_dir) / "fmi3" / p.name).resolve()
     return (p if p.is_absolute() else base / p).resolve()
 
 

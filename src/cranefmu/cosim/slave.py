@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from .checks import model_variables
+from .fmi3types import call_name
 from .system import FmuSpec
 
 FMI_STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
@@ -77,7 +78,6 @@ def extracted_folder(path: str) -> str:
     return folder
 
 
-
 #: Instance name -> its log. fmpy's logger proxy (which formats the variadic message) keeps
 #: one Python logger per process, so one logger serves every instance and dispatches on the
 #: instance name (names are unique within a run; runs in parallel threads are not supported).
@@ -121,7 +121,8 @@ def _callbacks() -> Any:
 
 
 class Slave:
-    """An instantiated FMU with raw ctypes access for the stepping loop.
+    """An instantiated FMI 2.0 FMU with raw ctypes access for the stepping loop (FMI 3.0:
+    :class:`cranefmu.cosim.fmi3slave.Slave3`).
 
     Attributes:
         name: Instance name.
@@ -131,6 +132,8 @@ class Slave:
         get_calls: FMI type -> ctypes ``fmi2Get<type>(component, vr, n, values)``.
         set_calls: FMI type -> ctypes ``fmi2Set<type>(component, vr, n, values)``.
     """
+
+    DO_STEP = "fmi2DoStep"
 
     def __init__(self, spec: FmuSpec, md: Any, unzipdir: str) -> None:
         from fmpy.fmi2 import FMU2Slave
@@ -242,7 +245,7 @@ class Port:
         self.n = len(vrs)
         self.vr = (ctypes.c_uint * self.n)(*vrs)
         self.gidx = np.asarray(gidx, dtype=np.intp)
-        self.call = ("fmi2Set" if setter else "fmi2Get") + typ
+        self.call = call_name(slave.md, setter, typ)
         self.fn = (slave.set_calls if setter else slave.get_calls)[typ]
         self.comp = slave.fmu.component
         # Outputs of contiguous Real slots are read straight into the value vector.
