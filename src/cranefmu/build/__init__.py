@@ -53,11 +53,12 @@ from typing import Any
 
 from .. import __version__
 from ..runtime.fmus import FMU_MODULES, fmu_class
+from . import embedded_python
 
 BUILD_DIR = Path(__file__).resolve().parent
 #: The FMU runtime: bundled whole into every FMU (and nothing else is).
 RUNTIME_DIR = BUILD_DIR.parent / "runtime"
-NATIVE_SOURCE = BUILD_DIR / "native" / "fmi2_wrapper.c"
+NATIVE_SOURCE = embedded_python.WRAPPER_SOURCES[0]
 #: The pythonfmu release whose C binary and Python package the FMUs are built with.
 PYTHONFMU_VERSION = "0.7.0"
 
@@ -416,7 +417,7 @@ def pythonfmu_binary() -> Path:
 
 
 def compile_wrapper(dest: Path, support: NativeSupport | None = None) -> Path:
-    """Compile ``native/fmi2_wrapper.c`` into the shared library ``dest``.
+    """Compile ``native/fmi2_wrapper.c`` (with ``native/find_python.c``) into ``dest``.
 
     Raises:
         RuntimeError: No compiler, or compilation failed (message has the compiler output).
@@ -430,13 +431,14 @@ def compile_wrapper(dest: Path, support: NativeSupport | None = None) -> Path:
     if len(syms) == 2:
         offset = syms["finalizePythonInterpreter"] - syms["fmi2Instantiate"]
         delta = [f"-DCRANEFMU_FINALIZE_DELTA={offset}"]
-    cmd = [
-        support.compiler or "cc", "-shared", "-fPIC", "-O2", "-fvisibility=hidden",
-        f'-DCRANEFMU_LIBPYTHON="{support.libpython}"',
-        f'-DCRANEFMU_LIBPYTHON_SONAME="{support.soname}"', *delta,
-        "-o", str(dest), str(NATIVE_SOURCE), "-ldl", "-lpthread",
-    ]
-    res = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    with tempfile.TemporaryDirectory(prefix="cranefmu_native_h_") as gen:
+        cmd = [
+            support.compiler or "cc", "-shared", "-fPIC", "-O2", "-fvisibility=hidden",
+            f'-DCRANEFMU_LIBPYTHON="{support.libpython}"',
+            f'-DCRANEFMU_LIBPYTHON_SONAME="{support.soname}"', *delta,
+            "-o", str(dest), *embedded_python.compile_flags(Path(gen)), "-ldl", "-lpthread",
+        ]
+        res = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if res.returncode != 0:
         raise RuntimeError(f"compiling the native wrapper failed ({' '.join(cmd)}):\n"
                            f"{res.stdout}{res.stderr}")
@@ -547,7 +549,7 @@ def build_fmu(name: str, out_dir: Path | str, native: bool | None = None) -> Pat
             for mod in [m for m in sys.modules if m == script.stem or m.startswith(tag)]:
                 del sys.modules[mod]
         wrapper = _wrapper_bytes(support.compiler or "", support.libpython, support.soname,
-                                 NATIVE_SOURCE.read_bytes()) if use_native else None
+                                 embedded_python.cache_key()) if use_native else None
         dest = out_dir / f"{name}.fmu"
         tmp_dest = out_dir / f".{name}.fmu.tmp"
         with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(tmp_dest, "w",

@@ -7,10 +7,10 @@
  *
  * Why it exists:
  *  1. pythonfmu's binary does not link libpython; in a C host (no Python in the process)
- *     its Py* symbols are undefined and dlopen fails. Before loading it, this wrapper makes
- *     libpython's symbols globally visible: dlopen(RTLD_GLOBAL) of the libpython found at
- *     build time (absolute path, then soname). If the process already has Python (a Python
- *     host such as fmpy, or a preload), Py_IsInitialized is found and nothing is loaded, so
+ *     its Py* symbols are undefined and dlopen fails. Before loading it, this wrapper finds
+ *     a Python on the importing machine and makes its libpython's symbols global
+ *     (find_python.c: search order, interpreter start, numpy check). If the process
+ *     already has Python (a Python host such as fmpy, or a preload), that one is used, so
  *     a process never gets a second interpreter.
  *  2. Status mapping: pythonfmu reports a refused step (do_step returned False) as
  *     fmi2Discard and any Python exception (refused parameter or input, refused
@@ -20,9 +20,9 @@
  *     terminated, reset, restored from a saved FMU state or freed, as FMI allows after
  *     fmi2Error.
  * Compile-time definitions (set by cranefmu.build): CRANEFMU_FINALIZE_DELTA (see
- * release_py_state), and from sysconfig CRANEFMU_LIBPYTHON (absolute
- * path of the build machine's shared libpython), CRANEFMU_LIBPYTHON_SONAME (its soname, tried
- * second so that the same Python installed elsewhere on the library path also works).
+ * release_py_state), CRANEFMU_LIBPYTHON and CRANEFMU_LIBPYTHON_SONAME (the build machine's
+ * shared libpython, from sysconfig) and, from the generated header cranefmu_python_check.h,
+ * CRANEFMU_PYTHON_CHECK (python_check.py with what the build environment recorded).
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -32,6 +32,13 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+
+#include "find_python.h"
+#ifdef CRANEFMU_HAVE_PYTHON_CHECK
+#include "cranefmu_python_check.h"
+#else
+#define CRANEFMU_PYTHON_CHECK "_ok, _message = True, 'numpy not checked'"
+#endif
 
 #ifndef CRANEFMU_LIBPYTHON
 #define CRANEFMU_LIBPYTHON ""
@@ -91,21 +98,6 @@ static pthread_once_t load_once = PTHREAD_ONCE_INIT;
 static void *inner_lib;
 static char load_error[8192];
 
-/* Starts the interpreter for the life of the process if nobody has. pythonfmu would start it
- * in a worker thread itself, but it finalises it when its last instance is freed; numpy does
- * not survive Py_Finalize (heap corruption at exit, no re-initialisation), so a C host that
- * frees an FMU would crash. An interpreter that pythonfmu finds running is never finalised. */
-static void start_python(void) {
-    int (*is_initialized)(void) = (int (*)(void))dlsym(RTLD_DEFAULT, "Py_IsInitialized");
-    void (*initialize)(int) = (void (*)(int))dlsym(RTLD_DEFAULT, "Py_InitializeEx");
-    void *(*save_thread)(void) = (void *(*)(void))dlsym(RTLD_DEFAULT, "PyEval_SaveThread");
-    if (is_initialized == NULL || initialize == NULL || save_thread == NULL) return;
-    if (is_initialized()) return;
-    initialize(0); /* 0: leave the host's signal handlers alone */
-    /* Release the GIL: pythonfmu takes it with PyGILState_Ensure in every call. */
-    (void)save_thread();
-}
-
 #ifdef CRANEFMU_FINALIZE_DELTA
 /* pythonfmu 0.7.0 keeps its interpreter state in a global std::shared_ptr whose destructor
  * runs at exit (atexit); afterwards its ELF destructor resets that destroyed shared_ptr
@@ -122,28 +114,14 @@ static void release_py_state(void) {
 }
 #endif
 
+static char python_info[8192];
+
 static void load_inner(void) {
-    if (dlsym(RTLD_DEFAULT, "Py_IsInitialized") == NULL) {
-        void *py = NULL;
-        const char *tried[2] = {CRANEFMU_LIBPYTHON, CRANEFMU_LIBPYTHON_SONAME};
-        char why[1024] = "";
-        for (int i = 0; i < 2 && py == NULL; ++i) {
-            if (tried[i][0] == '\0') continue;
-            py = dlopen(tried[i], RTLD_NOW | RTLD_GLOBAL);
-            if (py == NULL) {
-                const char *e = dlerror();
-                size_t n = strlen(why);
-                snprintf(why + n, sizeof why - n, "%s%s", n ? "; " : "", e ? e : tried[i]);
-            }
-        }
-        if (py == NULL) {
-            snprintf(load_error, sizeof load_error,
-                     "cranefmu: cannot load libpython (built against '%s', soname '%s'): %s",
-                     CRANEFMU_LIBPYTHON, CRANEFMU_LIBPYTHON_SONAME, why);
-            return;
-        }
-    }
-    start_python();
+    const cranefmu_python_config cfg = {CRANEFMU_LIBPYTHON, CRANEFMU_LIBPYTHON_SONAME,
+                                        CRANEFMU_PYTHON_CHECK};
+    if (cranefmu_load_python(&cfg, python_info, sizeof python_info, load_error,
+                             sizeof load_error) != 0)
+        return;
     Dl_info info;
     if (dladdr((void *)&load_inner, &info) == 0 || info.dli_fname == NULL) {
         snprintf(load_error, sizeof load_error, "cranefmu: cannot locate the wrapper library");
@@ -226,6 +204,25 @@ EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
 typedef fmi2Component (*instantiate_t)(fmi2String, fmi2Type, fmi2String, fmi2String,
                                        const fmi2CallbackFunctions *, fmi2Boolean, fmi2Boolean);
 
+/* Hands the host a finished text as the format argument ('%' doubled, no variable
+ * arguments), like own_logger, so that hosts that cannot read variable arguments get it. */
+static void log_text(const fmi2CallbackFunctions *f, fmi2String instance, fmi2Status status,
+                     fmi2String category, const char *text) {
+    if (f == NULL || f->logger == NULL || text == NULL || text[0] == '\0') return;
+    size_t n = 0;
+    for (const char *p = text; *p; ++p) n += (*p == '%') ? 2 : 1;
+    char *escaped = malloc(n + 1);
+    if (escaped == NULL) return;
+    char *q = escaped;
+    for (const char *p = text; *p; ++p) {
+        *q++ = *p;
+        if (*p == '%') *q++ = '%';
+    }
+    *q = '\0';
+    f->logger(f->componentEnvironment, instance, status, category, escaped);
+    free(escaped);
+}
+
 EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String guid,
                                      fmi2String resourceLocation,
                                      const fmi2CallbackFunctions *functions,
@@ -233,8 +230,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
     pthread_once(&load_once, load_inner);
     if (inner_lib == NULL) {
         if (functions != NULL && functions->logger != NULL)
-            functions->logger(functions->componentEnvironment, instanceName, fmi2Error,
-                              "logStatusError", load_error);
+            log_text(functions, instanceName, fmi2Error, "logStatusError", load_error);
         else
             fprintf(stderr, "%s\n", load_error);
         return NULL;
@@ -245,6 +241,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
     w->own = w->user;
     w->own.logger = own_logger;
     w->own.componentEnvironment = w;
+    if (loggingOn) log_text(functions, instanceName, fmi2OK, "logAll", python_info);
     w->inner = ((instantiate_t)p_fmi2Instantiate)(instanceName, fmuType, guid, resourceLocation,
                                                   &w->own, visible, loggingOn);
     if (w->inner == NULL) {
