@@ -5,11 +5,13 @@ and report refusals as fmi2Error (3) with the message in the log callback."""
 from __future__ import annotations
 
 import math
+import platform
 import re
 import shutil
 import subprocess
 import zipfile
 from pathlib import Path
+from typing import Any
 
 import pytest
 from fmpy import read_model_description
@@ -37,14 +39,20 @@ class Fmu:
         model_id = self.md.coSimulation.modelIdentifier
         self.binary = self.dir / "binaries" / "linux64" / f"{model_id}.so"
 
-    def run(self, host: Path, *commands: str) -> subprocess.CompletedProcess[str]:
-        """Run the host on this FMU with an empty environment; ``commands`` use names."""
+    def run(self, host: Path, *commands: str, env: dict[str, str] | None = None,
+            prefix: list[str] | None = None) -> subprocess.CompletedProcess[str]:
+        """Run the host on this FMU; ``commands`` use names.
+
+        ``env`` is the host's whole environment (default: empty); ``prefix`` goes before
+        the host's command line (e.g. a mount namespace set-up, tests/test_python_search.py).
+        """
         args = []
         for c in commands:
             args.extend(str(self.vr[w]) if w in self.vr else w for w in c.split())
         res = subprocess.run(
-            [str(host), str(self.binary), (self.dir / "resources").as_uri(), self.md.guid, *args],
-            env={}, capture_output=True, text=True, timeout=60, check=False,
+            [*(prefix or []), str(host), str(self.binary), (self.dir / "resources").as_uri(),
+             self.md.guid, *args],
+            env=env or {}, capture_output=True, text=True, timeout=60, check=False,
         )
         return res
 
@@ -67,17 +75,31 @@ def statuses(out: str) -> list[tuple[str, int]]:
     return [(m.group(1), int(m.group(2))) for m in re.finditer(r"^status (\w+) (\d+)", out, re.M)]
 
 
-def test_every_fmu_runs_in_a_c_host_without_python(host, fmus) -> None:
+def run_every_fmu(host: Path, fmus: dict[str, Fmu], **run_args: Any) -> dict[str, str]:
+    """Instantiate, initialise, step 10 default steps, read every output and free each FMU
+    (``run_args`` go to :meth:`Fmu.run`); assert that all of it worked. Returns each host
+    output."""
+    out = {}
     for name, fmu in fmus.items():
         outputs = [v.name for v in fmu.md.modelVariables if v.causality == "output"]
         h = float(fmu.md.defaultExperiment.stepSize)
-        res = fmu.run(host, "init 0", f"step 10 {h}", "get " + " ".join(outputs), "end")
+        res = fmu.run(host, "init 0", f"step 10 {h}", "get " + " ".join(outputs), "end",
+                      **run_args)
         assert res.returncode == 0, f"{name}: {res.stdout}{res.stderr}"
         assert "instantiate ok" in res.stdout and "freed" in res.stdout, res.stdout
         assert all(s == 0 for _, s in statuses(res.stdout)), res.stdout
         vals = fmu.values(res.stdout)
         assert set(vals) == set(outputs)
         assert all(math.isfinite(v[0]) for v in vals.values()), vals
+        out[name] = res.stdout
+    return out
+
+
+def test_every_fmu_runs_in_a_c_host_without_python(host, fmus) -> None:
+    out = run_every_fmu(host, fmus)
+    # The log says which Python the wrapper uses: with an empty environment, the build's.
+    for text in out.values():
+        assert f"cranefmu: using Python {platform.python_version()} (" in text, text
 
 
 def test_drive_follows_the_first_order_lag(host, fmus) -> None:
