@@ -58,7 +58,7 @@ from . import embedded_python
 BUILD_DIR = Path(__file__).resolve().parent
 #: The FMU runtime: bundled whole into every FMU (and nothing else is).
 RUNTIME_DIR = BUILD_DIR.parent / "runtime"
-NATIVE_SOURCE = embedded_python.WRAPPER_SOURCES[0]
+NATIVE_SOURCE = BUILD_DIR / "native" / "fmi2_wrapper.c"
 #: The pythonfmu release whose C binary and Python package the FMUs are built with.
 PYTHONFMU_VERSION = "0.7.0"
 
@@ -436,7 +436,8 @@ def compile_wrapper(dest: Path, support: NativeSupport | None = None) -> Path:
             support.compiler or "cc", "-shared", "-fPIC", "-O2", "-fvisibility=hidden",
             f'-DCRANEFMU_LIBPYTHON="{support.libpython}"',
             f'-DCRANEFMU_LIBPYTHON_SONAME="{support.soname}"', *delta,
-            "-o", str(dest), *embedded_python.compile_flags(Path(gen)), "-ldl", "-lpthread",
+            "-o", str(dest), str(NATIVE_SOURCE), *embedded_python.compile_flags(Path(gen)),
+            "-ldl", "-lpthread",
         ]
         res = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if res.returncode != 0:
@@ -549,7 +550,7 @@ def build_fmu(name: str, out_dir: Path | str, native: bool | None = None) -> Pat
             for mod in [m for m in sys.modules if m == script.stem or m.startswith(tag)]:
                 del sys.modules[mod]
         wrapper = _wrapper_bytes(support.compiler or "", support.libpython, support.soname,
-                                 embedded_python.cache_key()) if use_native else None
+                                 embedded_python.cache_key(NATIVE_SOURCE)) if use_native else None
         dest = out_dir / f"{name}.fmu"
         tmp_dest = out_dir / f".{name}.fmu.tmp"
         with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(tmp_dest, "w",

@@ -16,8 +16,8 @@ import sys
 from pathlib import Path
 
 NATIVE_DIR = Path(__file__).resolve().parent / "native"
-#: C sources of the native FMI 2 wrapper, compiled together.
-WRAPPER_SOURCES = (NATIVE_DIR / "fmi2_wrapper.c", NATIVE_DIR / "find_python.c")
+#: The Python search, compiled into every native wrapper (FMI 2 and FMI 3).
+FIND_PYTHON = (NATIVE_DIR / "find_python.c", NATIVE_DIR / "find_python.h")
 PYTHON_CHECK = NATIVE_DIR / "python_check.py"
 #: Header generated at build time, defining CRANEFMU_PYTHON_CHECK.
 CHECK_HEADER = "cranefmu_python_check.h"
@@ -82,14 +82,15 @@ def write_check_header(folder: Path, env: dict[str, object] | None = None) -> Pa
 
 
 def compile_flags(folder: Path) -> list[str]:
-    """Compiler arguments that build the wrapper sources with the check header written
-    into ``folder``."""
+    """Compiler arguments that add the Python search to a wrapper: ``find_python.c``, its
+    include folders and the check header, written into ``folder`` (which must exist
+    while the compiler runs). The wrapper's own source goes next to these."""
     write_check_header(folder)
-    return ["-DCRANEFMU_HAVE_PYTHON_CHECK", f"-I{folder}", f"-I{NATIVE_DIR}",
-            *(str(s) for s in WRAPPER_SOURCES)]
+    return ["-DCRANEFMU_HAVE_PYTHON_CHECK", f"-I{folder}", f"-I{NATIVE_DIR}", str(FIND_PYTHON[0])]
 
 
-def cache_key() -> bytes:
-    """Everything the compiled wrapper depends on here (sources and recorded environment)."""
-    return b"\0".join([*(s.read_bytes() for s in WRAPPER_SOURCES),
-                       (NATIVE_DIR / "find_python.h").read_bytes(), check_source().encode()])
+def cache_key(wrapper_source: Path) -> bytes:
+    """Everything a wrapper compiled from ``wrapper_source`` with :func:`compile_flags`
+    depends on (sources and the recorded build environment)."""
+    return b"\0".join([wrapper_source.read_bytes(), *(s.read_bytes() for s in FIND_PYTHON),
+                       check_source().encode()])
