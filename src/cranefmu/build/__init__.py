@@ -28,8 +28,9 @@ Native wrapper (Linux)
     process cannot load it, and it reports our deliberate refusals as fmi2Discard/fmi2Fatal.
     When a C compiler and a shared libpython exist, the build compiles
     ``native/fmi2_wrapper.c`` into ``binaries/linux64/<id>.so`` and ships pythonfmu's binary
-    as ``<id>.pythonfmu.so`` next to it; see that file and :mod:`cranefmu.fmus.base` for
-    the loading and the status mapping. Without a compiler the plain pythonfmu FMU is
+    as ``<id>.pythonfmu.so`` next to it; see that file for the status mapping, and
+    ``native/find_python.c`` and :mod:`.embedded_python` for how it finds Python and numpy
+    on the importing machine. Without a compiler the plain pythonfmu FMU is
     written and :func:`native_support` says what that means.
 """
 
