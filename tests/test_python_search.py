@@ -50,15 +50,17 @@ def _namespaces_work() -> bool:
 
 
 NAMESPACES = _namespaces_work()
-pytestmark = [
-    pytest.mark.skipif(not NAMESPACES and not os.environ.get("CI"),
-                       reason="needs root and unshare -m (mount namespaces); CI has both"),
-]
 
 
 def hidden(*paths: Path | str) -> list[str]:
-    """Command prefix that runs the rest of the command line with ``paths`` hidden."""
-    assert NAMESPACES, "mount namespaces (unshare -m as root) are required under CI"
+    """Command prefix that runs the rest of the command line with ``paths`` hidden.
+
+    Without mount namespaces the test is skipped, except under CI (root there), where
+    that is a failure."""
+    if not NAMESPACES:
+        if os.environ.get("CI"):
+            pytest.fail("mount namespaces (unshare -m as root) are required under CI")
+        pytest.skip("needs root and unshare -m (mount namespaces); CI has both")
     mount = shutil.which("mount") or "/bin/mount"
     script = ["set -e"]
     for p in map(Path, paths):

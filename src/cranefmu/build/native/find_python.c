@@ -239,7 +239,6 @@ typedef void *PyObj;
     X(int, Py_IsInitialized, (void))                                                         \
     X(void, Py_InitializeEx, (int))                                                          \
     X(void *, PyEval_SaveThread, (void))                                                     \
-    X(const char *, Py_GetVersion, (void))                                                   \
     X(int, PyGILState_Ensure, (void))                                                        \
     X(void, PyGILState_Release, (int))                                                       \
     X(PyObj, PyDict_New, (void))                                                             \

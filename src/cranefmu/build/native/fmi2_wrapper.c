@@ -228,6 +228,8 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
                                      const fmi2CallbackFunctions *functions,
                                      fmi2Boolean visible, fmi2Boolean loggingOn) {
     pthread_once(&load_once, load_inner);
+    if (loggingOn && inner_lib != NULL)
+        log_text(functions, instanceName, fmi2OK, "logAll", python_info);
     if (inner_lib == NULL) {
         if (functions != NULL && functions->logger != NULL)
             log_text(functions, instanceName, fmi2Error, "logStatusError", load_error);
@@ -241,7 +243,6 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
     w->own = w->user;
     w->own.logger = own_logger;
     w->own.componentEnvironment = w;
-    if (loggingOn) log_text(functions, instanceName, fmi2OK, "logAll", python_info);
     w->inner = ((instantiate_t)p_fmi2Instantiate)(instanceName, fmuType, guid, resourceLocation,
                                                   &w->own, visible, loggingOn);
     if (w->inner == NULL) {
