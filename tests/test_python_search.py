@@ -212,6 +212,27 @@ def test_c_python3_on_path_of_another_version_is_found(host, fmus) -> None:
     assert f"`{exe.parents[1]}/bin/python{xy} -m pip install numpy`" in msg, msg
 
 
+def test_a_python_already_in_the_host_process_is_used(host, fmus) -> None:
+    res = fmus["Drive"].run(host, "init 0", "step 1 0.001", "end",
+                            env={"LD_PRELOAD": str(BUILD_LIBPYTHON)})
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert f"({BUILD_LIBPYTHON}, already in the host process;" in res.stdout, res.stdout
+
+
+def test_c_cranefmu_libpython_comes_before_the_build_machines(host, fmus) -> None:
+    other = _other_python()
+    if other is None:
+        pytest.skip("no second CPython 3.10-3.14 with a shared libpython (pyenv) here")
+    exe, xy = other
+    lib = exe.parents[1] / "lib" / f"libpython{xy}.so.1.0"
+    res = fmus["Drive"].run(host, "init 0", "end", env={"CRANEFMU_LIBPYTHON": str(lib)})
+    # Refused if that Python has no numpy (the build environment's is for another X.Y);
+    # either way the one message names the Python used.
+    (msg,) = [m for m in logs(res.stdout) if m[2].startswith("cranefmu: ")]
+    assert f"Python {xy}." in msg[2] and f"({lib}, from CRANEFMU_LIBPYTHON;" in msg[2], msg
+    assert res.returncode == (0 if msg[0] == 0 else 5), res.stdout + res.stderr
+
+
 # -- python_check.py on its own (no namespace needed) -----------------------------------------
 
 def _check_module():
