@@ -337,7 +337,8 @@ int cranefmu_load_python(const cranefmu_python_config *cfg, char *info, size_t i
      * does not survive Py_Finalize (heap corruption at exit, no re-initialisation), so a C
      * host that frees an FMU would crash. An interpreter pythonfmu finds running is never
      * finalised. */
-    if (!api.Py_IsInitialized()) {
+    int running = api.Py_IsInitialized();
+    if (!running) {
         api.Py_InitializeEx(0); /* 0: leave the host's signal handlers alone */
         /* Release the GIL: pythonfmu takes it with PyGILState_Ensure in every call. */
         (void)api.PyEval_SaveThread();
@@ -348,5 +349,5 @@ int cranefmu_load_python(const cranefmu_python_config *cfg, char *info, size_t i
         return -1;
     }
     snprintf(info, info_size, "cranefmu: using %s", msg);
-    return 0;
+    return running ? 1 : 0;
 }

@@ -14,9 +14,10 @@ typedef struct {
 } cranefmu_python_config;
 
 /* Makes a libpython's symbols global in the process, starts the interpreter if nobody has
- * and runs cfg->check_source in it. Returns 0 with `info` saying which Python is in use and
- * where numpy comes from, or -1 with `error` holding one message: everything tried and
- * what to install. Call once per process (not thread-safe). */
+ * and runs cfg->check_source in it. Returns 0 (interpreter started here) or 1 (the host's
+ * interpreter was running already, e.g. a Python host) with `info` saying which Python is
+ * in use and where numpy comes from, or -1 with `error` holding one message: everything
+ * tried and what to install. Call once per loaded wrapper (not thread-safe). */
 int cranefmu_load_python(const cranefmu_python_config *cfg, char *info, size_t info_size,
                          char *error, size_t error_size);
 

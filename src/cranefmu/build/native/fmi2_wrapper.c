@@ -114,14 +114,20 @@ static void release_py_state(void) {
 }
 #endif
 
+/* Which Python is in use, logged at every instantiation when the wrapper started it. In a
+ * Python host (interpreter already running) it stays empty: the host knows its Python, and
+ * a message at every instantiation would go through host loggers that are only exercised
+ * on errors (fmpy's logger proxy keeps one process-wide target, which a host may have
+ * freed). */
 static char python_info[8192];
 
 static void load_inner(void) {
     const cranefmu_python_config cfg = {CRANEFMU_LIBPYTHON, CRANEFMU_LIBPYTHON_SONAME,
                                         CRANEFMU_PYTHON_CHECK};
-    if (cranefmu_load_python(&cfg, python_info, sizeof python_info, load_error,
-                             sizeof load_error) != 0)
-        return;
+    int rc = cranefmu_load_python(&cfg, python_info, sizeof python_info, load_error,
+                                  sizeof load_error);
+    if (rc < 0) return;
+    if (rc == 1) python_info[0] = '\0';
     Dl_info info;
     if (dladdr((void *)&load_inner, &info) == 0 || info.dli_fname == NULL) {
         snprintf(load_error, sizeof load_error, "cranefmu: cannot locate the wrapper library");
