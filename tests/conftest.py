@@ -29,7 +29,7 @@ if os.environ.get("CI"):
 def fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Folder holding every FMU of this checkout, freshly built for this session."""
     out = tmp_path_factory.mktemp("fmus")
-    build_all(out)
+    build_all(out, fmi_versions=(2,))
     return out
 
 
@@ -39,6 +39,19 @@ def fmu_paths(fmu_dir: Path) -> dict[str, Path]:
     paths = {name: fmu_dir / f"{name}.fmu" for name in FMU_MODULES}
     missing = [name for name, p in paths.items() if not p.is_file()]
     assert not missing, f"cranefmu build did not produce: {', '.join(missing)}"
+    return paths
+
+
+@pytest.fixture(scope="session")
+def fmu3_paths(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Model name -> path of its freshly built FMI 3.0 FMU (built once per session)."""
+    from cranefmu.build.fmi3 import build_all3
+
+    out = tmp_path_factory.mktemp("fmus3")
+    build_all3(out)
+    paths = {name: out / f"{name}.fmu" for name in FMU_MODULES}
+    missing = [name for name, p in paths.items() if not p.is_file()]
+    assert not missing, f"cranefmu build did not produce FMI 3.0: {', '.join(missing)}"
     return paths
 
 
@@ -147,3 +160,17 @@ def fmu_instance(fmu_extracted: dict[str, Path]) -> Iterator[Callable[..., FmuIn
     yield make
     for inst in opened:
         inst.free()
+
+
+@pytest.fixture(scope="session")
+def short_reference_run(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Results folder of ``cranefmu run sim_configs/reference_xyz.toml --stop 6`` (the load
+    starts moving at t = 1 s; at 6 s it is 1.5 m along x): results, metrics, plots and
+    report, written once per session."""
+    from cranefmu.cli import main
+
+    out = tmp_path_factory.mktemp("short_reference") / "run"
+    rc = main(["run", str(REPO / "sim_configs" / "reference_xyz.toml"), "--fmu-dir",
+               str(fmu_dir), "--out", str(out), "--stop", "6.0"])
+    assert rc == 0
+    return out

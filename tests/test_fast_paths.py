@@ -1,8 +1,8 @@
 """The hot paths written out on floats agree with the general implementations.
 
 The controller's state transformation uses order-2 derivative rules on floats instead of
-:class:`cranefmu.runtime.control.jets.Jet` objects (speed, issue 7); here it is compared with the
-same transformation written with jets (an independent implementation of the derivative
+the ``Jet`` objects of ``tests/jets.py`` (for speed); here it is compared with the same
+transformation written with jets (an independent implementation of the derivative
 rules, itself checked against sympy in ``test_feedforward.py``).
 """
 
@@ -84,7 +84,9 @@ def test_get_set_real_fast_paths_match_pythonfmu_getters_and_setters() -> None:
     from pythonfmu import Fmi2Slave
 
     from cranefmu.runtime.errors import ParameterError
-    from cranefmu.runtime.fmus.plant_fmu import CranePlant
+    from cranefmu.runtime.fmus import fmu_class
+
+    CranePlant = fmu_class("CranePlant")
 
     s = _slave(CranePlant)
     vr = {v.name: k for k, v in s.vars.items()}
@@ -107,7 +109,9 @@ def test_get_set_real_fast_paths_match_pythonfmu_getters_and_setters() -> None:
 
 
 def test_get_real_of_a_string_variable_is_still_a_type_error() -> None:
-    from cranefmu.runtime.fmus.trajectory_fmu import CraneTrajectory
+    from cranefmu.runtime.fmus import fmu_class
+
+    CraneTrajectory = fmu_class("CraneTrajectory")
 
     s = _slave(CraneTrajectory)
     vr = {v.name: k for k, v in s.vars.items()}

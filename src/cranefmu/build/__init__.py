@@ -19,15 +19,15 @@ modelDescription.xml (:mod:`cranefmu.build.model_description`)
 Native wrapper (:mod:`cranefmu.build.native`, Linux)
     ``native/fmi2_wrapper.c`` as ``binaries/linux64/<id>.so`` in front of pythonfmu's
     binary, so C hosts without Python in the process can load the FMU.
+
+FMI 3.0 (:mod:`cranefmu.build.fmi3`)
+    The same models as FMI 3.0 co-simulation FMUs (pythonfmu3), into ``fmus/fmi3/``.
 """
 
 from __future__ import annotations
 
-import os
-import shutil
 import sys
 import tempfile
-import zipfile
 from pathlib import Path
 
 from ..runtime.fmus import FMU_MODULES, fmu_class
@@ -37,10 +37,12 @@ from .bundle import (
     ENTRY_PRELUDE,
     RUNTIME_DIR,
     available_fmus,
+    build_raw,
     bundled_files,
     check_pythonfmu,
     entry_script,
     package_tag,
+    rewrite_fmu,
 )
 from .model_description import patch_model_description
 from .native import (
@@ -84,48 +86,41 @@ def build_fmu(name: str, out_dir: Path | str, native: bool | None = None) -> Pat
     out_dir.mkdir(parents=True, exist_ok=True)
     tag = package_tag()
     cls = fmu_class(name)
+    binary = f"binaries/linux64/{name}.so"
     with tempfile.TemporaryDirectory(prefix="cranefmu_build_") as tmp:
         tmpd = Path(tmp)
-        pkg = tmpd / tag
-        for src in bundled_files():
-            dst = pkg / src.relative_to(RUNTIME_DIR)
-            dst.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(src, dst)
-        script = tmpd / f"{name}_{tag.split('_')[-1]}.py"
-        script.write_text(entry_script(name, tag, script.name))
-        saved_path = list(sys.path)
-        try:
-            raw = FmuBuilder.build_FMU(script, dest=tmpd / "raw" / f"{name}.fmu",
-                                       project_files=[pkg])
-        finally:
-            sys.path[:] = saved_path
-            for mod in [m for m in sys.modules if m == script.stem or m.startswith(tag)]:
-                del sys.modules[mod]
+        script = f"{name}_{tag.split('_')[-1]}.py"
+        raw = build_raw(lambda entry, files: FmuBuilder.build_FMU(
+            entry, dest=tmpd / "raw" / f"{name}.fmu", project_files=files),
+            tmpd, tag, script, entry_script(name, tag, script))
         wrapper = wrapper_bytes(support.compiler or "", support.libpython, support.soname,
                                 embedded_python.cache_key(NATIVE_SOURCE)) if use_native else None
-        dest = out_dir / f"{name}.fmu"
-        tmp_dest = out_dir / f".{name}.fmu.tmp"
-        with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(tmp_dest, "w",
-                                                          zipfile.ZIP_DEFLATED) as zout:
-            for info in zin.infolist():
-                data = zin.read(info.filename)
-                if info.filename == "modelDescription.xml":
-                    data = patch_model_description(data, cls, tag, wrapper is not None)
-                elif wrapper is not None and info.filename == f"binaries/linux64/{name}.so":
-                    zout.writestr(f"binaries/linux64/{name}.pythonfmu.so", data)
-                    data = wrapper
-                zout.writestr(info.filename, data)
-        os.replace(tmp_dest, dest)
-    return dest
+
+        def change(member: str, data: bytes) -> list[tuple[str, bytes]]:
+            if member == "modelDescription.xml":
+                return [(member, patch_model_description(data, cls, tag, wrapper is not None))]
+            if wrapper is not None and member == binary:
+                return [(f"binaries/linux64/{name}.pythonfmu.so", data), (member, wrapper)]
+            return [(member, data)]
+
+        return rewrite_fmu(raw, out_dir / f"{name}.fmu", change)
 
 
 def build_all(out_dir: Path | str, names: list[str] | None = None,
-              native: bool | None = None) -> list[Path]:
+              native: bool | None = None, fmi_versions: tuple[int, ...] = (2, 3)) -> list[Path]:
     """Build every FMU (or those in ``names``) into ``out_dir``; return their paths.
 
-    What a missing compiler or libpython means for the FMUs is printed to stderr.
+    FMI 2.0 FMUs go into ``out_dir``, FMI 3.0 FMUs into ``out_dir/fmi3`` (see
+    :mod:`cranefmu.build.fmi3`). What a missing compiler or libpython means for the FMUs is
+    printed to stderr.
     """
     if native is not False:
         for note in native_support().notes:
             print(f"cranefmu build: note: {note}", file=sys.stderr)
-    return [build_fmu(n, out_dir, native) for n in (names or available_fmus())]
+    paths = [build_fmu(n, out_dir, native) for n in (names or available_fmus())
+             ] if 2 in fmi_versions else []
+    if 3 in fmi_versions:
+        from .fmi3 import SUBDIR, build_all3
+
+        paths += build_all3(Path(out_dir) / SUBDIR, names, native)
+    return paths

@@ -15,20 +15,28 @@ import sys
 from ..cosim.config import ConfigError
 from ..cosim.system import SystemDefinitionError
 from ..exitcodes import EXIT_CONFIG, EXIT_INTERRUPTED
+from .animate import add_animate_commands
 from .bench import add_bench_commands
 from .build import add_build_commands
 from .run import add_run_commands
 from .ssp import add_ssp_commands
 from .sweep import add_sweep_commands
 
+#: What ``cranefmu --help`` says first.
+DESCRIPTION = """The cranefmu command line: build the FMUs, run, check and plot scenarios, export
+SSP archives, parameter sweeps and benchmarks.
+
+Exit codes: 0 ok, 1 simulation failure, 2 bad config or usage, 130 interrupted (Ctrl-C)."""
+
 
 def make_parser() -> argparse.ArgumentParser:
     """The argument parser of every sub-command."""
-    parser = argparse.ArgumentParser(prog="cranefmu", description=__doc__,
+    parser = argparse.ArgumentParser(prog="cranefmu", description=DESCRIPTION,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     add_build_commands(sub)
     add_run_commands(sub)  # run, check, plot
+    add_animate_commands(sub)
     add_ssp_commands(sub)
     add_sweep_commands(sub)
     add_bench_commands(sub)

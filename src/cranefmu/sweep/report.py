@@ -16,7 +16,7 @@ from .spec import DERIVED_VARIABLES, SweepSpec
 
 @dataclass
 class SweepOutcome:
-    """What :func:`run_sweep` did.
+    """What :func:`~cranefmu.sweep.runner.run_sweep` did.
 
     Attributes:
         out_dir: The output folder.
@@ -25,6 +25,7 @@ class SweepOutcome:
         skipped: Ids skipped because ``--resume`` found them finished.
         csv: Path of the table.
         plots: Paths of the plots written.
+        report: Path of ``report.html`` (:func:`cranefmu.analysis.report.write_sweep_report`).
     """
 
     out_dir: Path
@@ -33,7 +34,7 @@ class SweepOutcome:
     skipped: list[str]
     csv: Path
     plots: list[Path]
-
+    report: Path | None = None
 
 
 def write_table(records: Iterable[Mapping[str, Any]], variables: Sequence[str],
@@ -83,7 +84,7 @@ def write_plots(spec: SweepSpec, records: Sequence[Mapping[str, Any]], out_dir: 
 
     Args:
         spec: The sweep.
-        records: Result records (:func:`run_variant`).
+        records: Result records (:func:`~cranefmu.sweep.runner.run_variant`).
         out_dir: Folder of the PNG files.
         units: Variable -> unit for the axis labels.
     """
@@ -179,4 +180,6 @@ def summary(spec: SweepSpec, outcome: SweepOutcome) -> str:
                          f"max {v.max():.4g}")
     lines.append(f"table: {outcome.csv}")
     lines += [f"plot: {p}" for p in outcome.plots]
+    if outcome.report is not None:
+        lines.append(f"report: {outcome.report}")
     return "\n".join(lines)
