@@ -280,7 +280,9 @@ def test_check_order_explicit_path_first_build_folder_last(tmp_path, monkeypatch
 def test_recorded_requirements_are_the_bundles_third_party_imports() -> None:
     from test_package_rules import RUNTIME_THIRD_PARTY
 
-    assert set(embedded_python.RUNTIME_REQUIREMENTS) == RUNTIME_THIRD_PARTY - {"pythonfmu"}
+    # pythonfmu and pythonfmu3 travel inside the FMUs (their builders bundle them).
+    bundled_by_builders = {"pythonfmu", "pythonfmu3"}
+    assert set(embedded_python.RUNTIME_REQUIREMENTS) == RUNTIME_THIRD_PARTY - bundled_by_builders
     env = embedded_python.build_environment()
     assert env["paths"] == [str(VENV_SITE)] and env["version"] == BUILD_XY
     assert embedded_python.c_string('a"b\\c?\n') == '"a\\"b\\\\c\\077\\n"'

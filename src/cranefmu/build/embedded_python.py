@@ -22,8 +22,8 @@ PYTHON_CHECK = NATIVE_DIR / "python_check.py"
 #: Header generated at build time, defining CRANEFMU_PYTHON_CHECK.
 CHECK_HEADER = "cranefmu_python_check.h"
 #: Third-party top-level modules that bundled code imports and the FMU does not carry
-#: (pythonfmu is bundled by pythonfmu's builder; tests/test_package_rules.py keeps the
-#: bundle to the standard library, these and pythonfmu).
+#: (pythonfmu and pythonfmu3 are bundled by their builders; tests/test_package_rules.py
+#: keeps the bundle to the standard library, these and the FMI libraries).
 RUNTIME_REQUIREMENTS = ("numpy",)
 
 
