@@ -32,6 +32,7 @@ from pathlib import Path
 
 from ..runtime.fmus import FMU_MODULES, fmu_class
 from ..runtime.fmus.base import PYTHONFMU_VERSION
+from . import embedded_python
 from .bundle import (
     ENTRY_PRELUDE,
     RUNTIME_DIR,
@@ -93,7 +94,7 @@ def build_fmu(name: str, out_dir: Path | str, native: bool | None = None) -> Pat
             entry, dest=tmpd / "raw" / f"{name}.fmu", project_files=files),
             tmpd, tag, script, entry_script(name, tag, script))
         wrapper = wrapper_bytes(support.compiler or "", support.libpython, support.soname,
-                                NATIVE_SOURCE.read_bytes()) if use_native else None
+                                embedded_python.cache_key(NATIVE_SOURCE)) if use_native else None
 
         def change(member: str, data: bytes) -> list[tuple[str, bytes]]:
             if member == "modelDescription.xml":

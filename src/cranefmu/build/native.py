@@ -5,9 +5,10 @@ pythonfmu's Linux binary does not link libpython, so a C host without Python in 
 process cannot load it, and it reports our deliberate refusals as fmi2Discard/fmi2Fatal.
 When a C compiler and a shared libpython exist, the build compiles the wrapper into
 ``binaries/linux64/<id>.so`` and ships pythonfmu's binary as ``<id>.pythonfmu.so`` next to
-it; see that file and :mod:`cranefmu.runtime.fmus.base` for the loading and the status
-mapping. Without a compiler the plain pythonfmu FMU is written and :func:`native_support`
-says what that means.
+it; see that file and :mod:`cranefmu.runtime.fmus.base` for the status mapping, and
+``native/find_python.c`` and :mod:`.embedded_python` for how it finds Python and numpy on
+the importing machine. Without a compiler the plain pythonfmu FMU is written and
+:func:`native_support` says what that means.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from . import embedded_python
 
 NATIVE_SOURCE = Path(__file__).resolve().parent / "native" / "fmi2_wrapper.c"
 
@@ -125,8 +128,8 @@ def _fmi2_flags() -> list[str]:
 def compile_wrapper(dest: Path, support: NativeSupport | None = None, *,
                     source: Path = NATIVE_SOURCE, flags: Sequence[str] | None = None) -> Path:
     """Compile a native wrapper (default ``native/fmi2_wrapper.c``) into the shared library
-    ``dest``; ``flags`` are the source's own compiler flags (default: the FMI 2.0
-    wrapper's).
+    ``dest``, linked with ``native/find_python.c`` (:func:`embedded_python.compile_flags`);
+    ``flags`` are the source's own compiler flags (default: the FMI 2.0 wrapper's).
 
     Raises:
         RuntimeError: No compiler, or compilation failed (message has the compiler output).
@@ -134,14 +137,16 @@ def compile_wrapper(dest: Path, support: NativeSupport | None = None, *,
     support = support or native_support()
     if not support.enabled:
         raise RuntimeError("no C compiler for the native wrapper: " + "; ".join(support.notes))
-    cmd = [
-        support.compiler or "cc", "-shared", "-fPIC", "-O2", "-fvisibility=hidden",
-        f'-DCRANEFMU_LIBPYTHON="{support.libpython}"',
-        f'-DCRANEFMU_LIBPYTHON_SONAME="{support.soname}"',
-        *(_fmi2_flags() if flags is None else flags),
-        "-o", str(dest), str(source), "-ldl", "-lpthread",
-    ]
-    res = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    with tempfile.TemporaryDirectory(prefix="cranefmu_native_h_") as gen:
+        cmd = [
+            support.compiler or "cc", "-shared", "-fPIC", "-O2", "-fvisibility=hidden",
+            f'-DCRANEFMU_LIBPYTHON="{support.libpython}"',
+            f'-DCRANEFMU_LIBPYTHON_SONAME="{support.soname}"',
+            *(_fmi2_flags() if flags is None else flags),
+            "-o", str(dest), str(source), *embedded_python.compile_flags(Path(gen)),
+            "-ldl", "-lpthread",
+        ]
+        res = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if res.returncode != 0:
         raise RuntimeError(f"compiling the native wrapper failed ({' '.join(cmd)}):\n"
                            f"{res.stdout}{res.stderr}")
