@@ -44,14 +44,15 @@ class Fmu3(Fmu):
         self.binary = (self.dir / "binaries" / "x86_64-linux"
                        / f"{self.md.coSimulation.modelIdentifier}.so")
 
-    def run(self, host: Path, *commands: str) -> subprocess.CompletedProcess[str]:
+    def run(self, host: Path, *commands: str, env: dict[str, str] | None = None,
+            prefix: list[str] | None = None) -> subprocess.CompletedProcess[str]:
         args = []
         for c in commands:
             args.extend(str(self.vr[w]) if w in self.vr else w for w in c.split())
         return subprocess.run(
-            [str(host), str(self.binary), f"{self.dir / 'resources'}/",
+            [*(prefix or []), str(host), str(self.binary), f"{self.dir / 'resources'}/",
              self.md.instantiationToken, *args],
-            env={}, capture_output=True, text=True, timeout=120, check=False)
+            env=env or {}, capture_output=True, text=True, timeout=120, check=False)
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +62,10 @@ def fmus3(fmu3_paths, tmp_path_factory) -> dict[str, Fmu3]:
 
 
 def logs(out: str) -> list[tuple[int, str, str]]:
-    return [(int(s), c, m) for s, c, m in re.findall(r"^log (\d) (\S*) (.*)$", out, re.M)]
+    """The FMUs' log messages, without the wrapper's note of the Python in use (logged at
+    each instantiation in a C host; tests/test_python_search.py checks it)."""
+    return [(int(s), c, m) for s, c, m in re.findall(r"^log (\d) (\S*) (.*)$", out, re.M)
+            if not m.startswith("cranefmu: using Python")]
 
 
 # -- modelDescription ---------------------------------------------------------------------

@@ -20,12 +20,16 @@ from pathlib import Path
 import pytest
 
 import test_c_host
+import test_fmi3
 from cranefmu.build import embedded_python
 from test_c_host import run_every_fmu
 
 # The C host and the extracted FMUs of tests/test_c_host.py (module-scoped fixtures).
 host = test_c_host.host
 fmus = test_c_host.fmus
+# The same for the FMI 3.0 FMUs (tests/test_fmi3.py): their wrapper shares find_python.c.
+host3 = test_fmi3.host3
+fmus3 = test_fmi3.fmus3
 
 BUILD_XY = "{}.{}".format(*sys.version_info[:2])
 #: Where this (the build) Python and its environment keep numpy.
@@ -286,3 +290,23 @@ def test_recorded_requirements_are_the_bundles_third_party_imports() -> None:
     env = embedded_python.build_environment()
     assert env["paths"] == [str(VENV_SITE)] and env["version"] == BUILD_XY
     assert embedded_python.c_string('a"b\\c?\n') == '"a\\"b\\\\c\\077\\n"'
+
+
+# -- the FMI 3.0 wrapper searches the same way ----------------------------------------------
+
+def test_fmi3_base_numpy_hidden_runs_from_the_build_environment(host3, fmus3) -> None:
+    in_venv()
+    d = fmus3["Drive"]
+    res = d.run(host3, "set F_ref 1000", "init 0", "step 5 0.001", "get F", "end",
+                prefix=hidden(BASE_SITE))
+    assert res.returncode == 0, res.stdout + res.stderr
+    (info,) = [m for s, c, m in logs(res.stdout) if "cranefmu: using" in m]
+    assert f"numpy {_numpy_version()} from {VENV_SITE} (the build environment)" in info
+    assert d.values(res.stdout)["F"][0] > 0
+
+
+def test_fmi3_missing_cranefmu_libpython_is_named(host3, fmus3) -> None:
+    target = "/nonexistent/lib/libpython3.11.so.1.0"
+    res = fmus3["Drive"].run(host3, "init 0", "end", env={"CRANEFMU_LIBPYTHON": target})
+    msg = _refused(res)
+    assert f"CRANEFMU_LIBPYTHON {target}: " in msg and "No such file" in msg, msg

@@ -38,6 +38,7 @@ from .. import __version__
 from ..runtime.fmus import FMU_MODULES, fmu_class
 from .bundle import USE_OWN_COPY, available_fmus, build_raw, package_tag, rewrite_fmu
 from .model_description import _fmt, place_units_and_experiment, set_unit_and_range
+from . import embedded_python
 from .native import NativeSupport, native_support, wrapper_bytes
 from .units import Dimension, parse_unit
 
@@ -163,7 +164,7 @@ def patch_model_description3(xml: bytes, cls: Any, tag: str, native: bool) -> by
 def wrapper3_bytes(support: NativeSupport) -> bytes:
     """The compiled FMI 3.0 wrapper (once per process and configuration)."""
     return wrapper_bytes(support.compiler or "", support.libpython, support.soname,
-                         NATIVE_SOURCE3.read_bytes(), NATIVE_SOURCE3,
+                         embedded_python.cache_key(NATIVE_SOURCE3), NATIVE_SOURCE3,
                          (f"-I{fmi3_headers()}",))
 
 

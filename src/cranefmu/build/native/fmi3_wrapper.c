@@ -9,9 +9,10 @@
  *
  * Why it exists (pythonfmu3 0.3.4's binary, measured or read in its PySlaveInstance.cpp and
  * fmi_functions.cpp):
- *  1. It does not link libpython: a C host cannot load it. load_python() makes libpython's
- *     symbols global first (the same approach as fmi2_wrapper.c; kept in that one function so
- *     it can move to a shared file).
+ *  1. It does not link libpython: a C host cannot load it. find_python.c (shared with
+ *     fmi2_wrapper.c) finds a libpython and numpy at load time, makes its symbols global and
+ *     starts the interpreter for the life of the process (pythonfmu3 would finalise one it
+ *     started itself, and numpy does not survive Py_Finalize).
  *  2. fmi3EnterInitializationMode drops startTime. The wrapper passes it on as a Float64 set
  *     of the reserved value reference CRANEFMU_START_TIME_VR (runtime/fmus/fmi3.py).
  *  3. fmi3DoStep leaves *eventHandlingNeeded and *earlyReturn unset (and *terminateSimulation
@@ -30,9 +31,9 @@
  *     fmi3FreeFMUState does not set the pointer to NULL: both done here.
  *  8. Its global interpreter state is released twice at exit (as in pythonfmu 0.7.0): the
  *     wrapper calls its exported finalizePythonInterpreter() from atexit first.
- * Compile-time definitions (set by cranefmu.build.fmi3 from sysconfig): CRANEFMU_LIBPYTHON
+ * Compile-time definitions (set by cranefmu.build.native from sysconfig): CRANEFMU_LIBPYTHON
  * (absolute path of the build machine's shared libpython), CRANEFMU_LIBPYTHON_SONAME (its
- * soname, tried second).
+ * soname), and cranefmu_python_check.h (cranefmu.build.embedded_python).
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -42,6 +43,12 @@
 #include <string.h>
 
 #include "fmi3Functions.h"
+#include "find_python.h"
+#ifdef CRANEFMU_HAVE_PYTHON_CHECK
+#include "cranefmu_python_check.h"
+#else
+#define CRANEFMU_PYTHON_CHECK "_ok, _message = True, 'numpy not checked'"
+#endif
 
 #ifndef CRANEFMU_LIBPYTHON
 #define CRANEFMU_LIBPYTHON ""
@@ -71,37 +78,9 @@ static pthread_once_t load_once = PTHREAD_ONCE_INIT;
 static void *inner_lib;
 static char load_error[8192];
 
-/* Makes a libpython's symbols globally visible unless the process has Python already (a
- * Python host such as fmpy, or another cranefmu FMU), so a process never gets a second
- * interpreter. Returns 0 on success; otherwise writes what was tried into err. */
-static int load_python(char *err, size_t n) {
-    if (dlsym(RTLD_DEFAULT, "Py_IsInitialized") != NULL) return 0;
-    const char *tried[2] = {CRANEFMU_LIBPYTHON, CRANEFMU_LIBPYTHON_SONAME};
-    char why[1024] = "";
-    for (int i = 0; i < 2; ++i) {
-        if (tried[i][0] == '\0') continue;
-        if (dlopen(tried[i], RTLD_NOW | RTLD_GLOBAL) != NULL) return 0;
-        const char *e = dlerror();
-        size_t k = strlen(why);
-        snprintf(why + k, sizeof why - k, "%s%s", k ? "; " : "", e ? e : tried[i]);
-    }
-    snprintf(err, n, "cranefmu: cannot load libpython (built against '%s', soname '%s'): %s",
-             CRANEFMU_LIBPYTHON, CRANEFMU_LIBPYTHON_SONAME, why);
-    return -1;
-}
-
-/* Starts the interpreter for the life of the process if nobody has: pythonfmu3 would start
- * it itself but finalise it when its state is released, and numpy does not survive
- * Py_Finalize. An interpreter that pythonfmu3 finds running is never finalised. */
-static void start_python(void) {
-    int (*is_initialized)(void) = (int (*)(void))dlsym(RTLD_DEFAULT, "Py_IsInitialized");
-    void (*initialize)(int) = (void (*)(int))dlsym(RTLD_DEFAULT, "Py_InitializeEx");
-    void *(*save_thread)(void) = (void *(*)(void))dlsym(RTLD_DEFAULT, "PyEval_SaveThread");
-    if (is_initialized == NULL || initialize == NULL || save_thread == NULL) return;
-    if (is_initialized()) return;
-    initialize(0); /* 0: leave the host's signal handlers alone */
-    (void)save_thread(); /* release the GIL: pythonfmu3 takes it in every call */
-}
+/* Which Python is in use when this wrapper started it (see find_python.c): empty in a
+ * Python host, which knows its Python. */
+static char python_info[8192];
 
 static void (*inner_finalize)(void);
 static void release_py_state(void) {
@@ -109,8 +88,12 @@ static void release_py_state(void) {
 }
 
 static void load_inner(void) {
-    if (load_python(load_error, sizeof load_error) != 0) return;
-    start_python();
+    const cranefmu_python_config cfg = {CRANEFMU_LIBPYTHON, CRANEFMU_LIBPYTHON_SONAME,
+                                        CRANEFMU_PYTHON_CHECK};
+    int rc = cranefmu_load_python(&cfg, python_info, sizeof python_info, load_error,
+                                  sizeof load_error);
+    if (rc < 0) return;
+    if (rc == 1) python_info[0] = '\0';
     Dl_info info;
     if (dladdr((void *)&load_inner, &info) == 0 || info.dli_fname == NULL) {
         snprintf(load_error, sizeof load_error, "cranefmu: cannot locate the wrapper library");
@@ -229,6 +212,8 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(
         free(w);
         return NULL;
     }
+    if (loggingOn && logMessage != NULL && python_info[0] != '\0')
+        logMessage(instanceEnvironment, fmi3OK, "logAll", python_info);
     return w;
 }
 
