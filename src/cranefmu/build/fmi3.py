@@ -36,9 +36,9 @@ from typing import Any
 
 from .. import __version__
 from ..runtime.fmus import FMU_MODULES, fmu_class
+from . import embedded_python
 from .bundle import USE_OWN_COPY, available_fmus, build_raw, package_tag, rewrite_fmu
 from .model_description import _fmt, place_units_and_experiment, set_unit_and_range
-from . import embedded_python
 from .native import NativeSupport, native_support, wrapper_bytes
 from .units import Dimension, parse_unit
 
