@@ -53,11 +53,14 @@ from typing import Any
 
 from .. import __version__
 from ..runtime.fmus import FMU_MODULES, fmu_class
+from .vartable import variable_table
 
 BUILD_DIR = Path(__file__).resolve().parent
 #: The FMU runtime: bundled whole into every FMU (and nothing else is).
 RUNTIME_DIR = BUILD_DIR.parent / "runtime"
 NATIVE_SOURCE = BUILD_DIR / "native" / "fmi2_wrapper.c"
+#: Included by NATIVE_SOURCE: argument and state checks of every FMI function.
+NATIVE_GUARD = BUILD_DIR / "native" / "fmi2_guard.c"
 #: The pythonfmu release whose C binary and Python package the FMUs are built with.
 PYTHONFMU_VERSION = "0.7.0"
 
@@ -547,7 +550,8 @@ def build_fmu(name: str, out_dir: Path | str, native: bool | None = None) -> Pat
             for mod in [m for m in sys.modules if m == script.stem or m.startswith(tag)]:
                 del sys.modules[mod]
         wrapper = _wrapper_bytes(support.compiler or "", support.libpython, support.soname,
-                                 NATIVE_SOURCE.read_bytes()) if use_native else None
+                                 NATIVE_SOURCE.read_bytes() + NATIVE_GUARD.read_bytes()
+                                 ) if use_native else None
         dest = out_dir / f"{name}.fmu"
         tmp_dest = out_dir / f".{name}.fmu.tmp"
         with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(tmp_dest, "w",
@@ -556,6 +560,9 @@ def build_fmu(name: str, out_dir: Path | str, native: bool | None = None) -> Pat
                 data = zin.read(info.filename)
                 if info.filename == "modelDescription.xml":
                     data = patch_model_description(data, cls, tag, wrapper is not None)
+                    if wrapper is not None:  # what the wrapper checks calls against
+                        zout.writestr(f"binaries/linux64/{name}.variables",
+                                      variable_table(data))
                 elif wrapper is not None and info.filename == f"binaries/linux64/{name}.so":
                     zout.writestr(f"binaries/linux64/{name}.pythonfmu.so", data)
                     data = wrapper

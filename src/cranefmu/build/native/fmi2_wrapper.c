@@ -29,6 +29,7 @@
 #include <pthread.h>
 #include <stdarg.h>
 #include <stddef.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -178,12 +179,16 @@ typedef struct {
     fmi2Component inner;
     fmi2CallbackFunctions user; /* the host's callbacks */
     fmi2CallbackFunctions own;  /* what the inner library gets: our logger */
+    struct Guard *g;            /* state machine and logging filter (fmi2_guard.c) */
 } Wrapper;
 
 /* Discard (refused step) and Fatal (Python exception) are deliberate refusals here. */
 static fmi2Status map_status(fmi2Status s) {
     return (s == fmi2Discard || s == fmi2Fatal) ? fmi2Error : s;
 }
+
+/* Argument and state checks of every FMI function but fmi2Instantiate/FreeInstance. */
+#include "fmi2_guard.c"
 
 /* Formats the inner library's message and hands the host the finished text as the format
  * argument with '%' doubled and no variable arguments: printf-style hosts print it right, and
@@ -199,6 +204,12 @@ static void own_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2St
     if (vasprintf(&text, message ? message : "", ap) < 0) text = NULL;
     va_end(ap);
     const char *src = text ? text : (message ? message : "");
+    char replaced[2048];
+    src = guard_filter(w, map_status(status), category, src, replaced, sizeof replaced);
+    if (src == NULL) {
+        free(text);
+        return;
+    }
     size_t n = 0;
     for (const char *p = src; *p; ++p) n += (*p == '%') ? 2 : 1;
     char *escaped = malloc(n + 1);
@@ -214,6 +225,7 @@ static void own_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2St
     /* pythonfmu logs exceptions with an empty category; name the one a host filters on. */
     if (mapped != status && (category == NULL || category[0] == '\0'))
         category = "logStatusError";
+    if (mapped >= fmi2Error) w->g->call_errors++;
     w->user.logger(w->user.componentEnvironment, instance, mapped, category,
                    escaped ? escaped : "cranefmu: out of memory formatting a log message");
     free(escaped);
@@ -239,91 +251,45 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
             fprintf(stderr, "%s\n", load_error);
         return NULL;
     }
+    char why[1024];
+    struct Guard *g = guard_new(instanceName, fmuType, guid, resourceLocation, functions,
+                                loggingOn, why, sizeof why);
+    if (g == NULL) {
+        if (functions != NULL && functions->logger != NULL)
+            functions->logger(functions->componentEnvironment, instanceName, fmi2Error,
+                              "logStatusError", "%s", why);
+        else
+            fprintf(stderr, "%s\n", why);
+        return NULL;
+    }
     Wrapper *w = calloc(1, sizeof *w);
-    if (w == NULL) return NULL;
-    if (functions != NULL) w->user = *functions;
+    if (w == NULL) {
+        guard_free(g);
+        return NULL;
+    }
+    w->g = g;
+    w->user = *functions;
     w->own = w->user;
     w->own.logger = own_logger;
     w->own.componentEnvironment = w;
+    /* The inner library logs only with loggingOn; guard_filter applies the host's choice
+     * (errors always reach the host). */
     w->inner = ((instantiate_t)p_fmi2Instantiate)(instanceName, fmuType, guid, resourceLocation,
-                                                  &w->own, visible, loggingOn);
+                                                  &w->own, visible, 1);
     if (w->inner == NULL) {
+        guard_free(g);
         free(w);
         return NULL;
     }
+    live_add(&live_instances, w);
     return w;
 }
 
 EXPORT void fmi2FreeInstance(fmi2Component c) {
-    Wrapper *w = (Wrapper *)c;
-    if (w == NULL) return;
+    Wrapper *w;
+    if (!guard_instance(c, &w)) return; /* NULL, freed already, or not ours */
+    live_remove(&live_instances, w);
     if (p_fmi2FreeInstance != NULL) ((void (*)(fmi2Component))p_fmi2FreeInstance)(w->inner);
+    guard_free(w->g);
     free(w);
 }
-
-/* Forwarders: fmi2Status name(fmi2Component c, PARAMS) -> inner(w->inner, ARGS), mapped. */
-#define FORWARD(name, PARAMS, ARGS)                                                          \
-    typedef fmi2Status (*name##_t)(fmi2Component, PARAMS);                                   \
-    EXPORT fmi2Status name(fmi2Component c, PARAMS) {                                        \
-        Wrapper *w = (Wrapper *)c;                                                           \
-        if (w == NULL || p_##name == NULL) return fmi2Error;                                 \
-        return map_status(((name##_t)p_##name)(w->inner, ARGS));                             \
-    }
-#define FORWARD0(name)                                                                       \
-    typedef fmi2Status (*name##_t)(fmi2Component);                                           \
-    EXPORT fmi2Status name(fmi2Component c) {                                                \
-        Wrapper *w = (Wrapper *)c;                                                           \
-        if (w == NULL || p_##name == NULL) return fmi2Error;                                 \
-        return map_status(((name##_t)p_##name)(w->inner));                                   \
-    }
-#define P(...) __VA_ARGS__
-
-FORWARD(fmi2SetDebugLogging, P(fmi2Boolean on, size_t n, const fmi2String cat[]),
-        P(on, n, cat))
-FORWARD(fmi2SetupExperiment,
-        P(fmi2Boolean tolDef, fmi2Real tol, fmi2Real t0, fmi2Boolean stopDef, fmi2Real stop),
-        P(tolDef, tol, t0, stopDef, stop))
-FORWARD0(fmi2EnterInitializationMode)
-FORWARD0(fmi2ExitInitializationMode)
-FORWARD0(fmi2Terminate)
-FORWARD0(fmi2Reset)
-FORWARD(fmi2GetReal, P(const fmi2ValueReference vr[], size_t n, fmi2Real v[]), P(vr, n, v))
-FORWARD(fmi2GetInteger, P(const fmi2ValueReference vr[], size_t n, fmi2Integer v[]),
-        P(vr, n, v))
-FORWARD(fmi2GetBoolean, P(const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]),
-        P(vr, n, v))
-FORWARD(fmi2GetString, P(const fmi2ValueReference vr[], size_t n, fmi2String v[]),
-        P(vr, n, v))
-FORWARD(fmi2SetReal, P(const fmi2ValueReference vr[], size_t n, const fmi2Real v[]),
-        P(vr, n, v))
-FORWARD(fmi2SetInteger, P(const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]),
-        P(vr, n, v))
-FORWARD(fmi2SetBoolean, P(const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]),
-        P(vr, n, v))
-FORWARD(fmi2SetString, P(const fmi2ValueReference vr[], size_t n, const fmi2String v[]),
-        P(vr, n, v))
-FORWARD(fmi2GetFMUstate, P(fmi2FMUstate *s), P(s))
-FORWARD(fmi2SetFMUstate, P(fmi2FMUstate s), P(s))
-FORWARD(fmi2FreeFMUstate, P(fmi2FMUstate *s), P(s))
-FORWARD(fmi2SerializedFMUstateSize, P(fmi2FMUstate s, size_t *size), P(s, size))
-FORWARD(fmi2SerializeFMUstate, P(fmi2FMUstate s, fmi2Byte b[], size_t size), P(s, b, size))
-FORWARD(fmi2DeSerializeFMUstate, P(const fmi2Byte b[], size_t size, fmi2FMUstate *s),
-        P(b, size, s))
-FORWARD(fmi2GetDirectionalDerivative,
-        P(const fmi2ValueReference u[], size_t nu, const fmi2ValueReference z[], size_t nz,
-          const fmi2Real dv[], fmi2Real dz[]),
-        P(u, nu, z, nz, dv, dz))
-FORWARD(fmi2SetRealInputDerivatives,
-        P(const fmi2ValueReference vr[], size_t n, const fmi2Integer order[],
-          const fmi2Real v[]),
-        P(vr, n, order, v))
-FORWARD(fmi2GetRealOutputDerivatives,
-        P(const fmi2ValueReference vr[], size_t n, const fmi2Integer order[], fmi2Real v[]),
-        P(vr, n, order, v))
-FORWARD(fmi2DoStep, P(fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior), P(t, h, noSetPrior))
-FORWARD0(fmi2CancelStep)
-FORWARD(fmi2GetStatus, P(const fmi2StatusKind k, fmi2Status *v), P(k, v))
-FORWARD(fmi2GetRealStatus, P(const fmi2StatusKind k, fmi2Real *v), P(k, v))
-FORWARD(fmi2GetIntegerStatus, P(const fmi2StatusKind k, fmi2Integer *v), P(k, v))
-FORWARD(fmi2GetBooleanStatus, P(const fmi2StatusKind k, fmi2Boolean *v), P(k, v))
-FORWARD(fmi2GetStringStatus, P(const fmi2StatusKind k, fmi2String *v), P(k, v))

@@ -264,7 +264,12 @@ class CraneSlave(Fmi2Slave):
         def getter() -> float:
             if not self._initialized:
                 # Initialisation mode: outputs follow the parameters and inputs set so far.
-                self._prepare()
+                try:
+                    self._prepare()
+                except CraneError as exc:
+                    self.log(f"fmi2GetReal: output '{name}' cannot be computed yet: {exc}",
+                             Fmi2Status.error)
+                    raise
             return getattr(self, name)
         return getter
 
@@ -365,7 +370,8 @@ class CraneSlave(Fmi2Slave):
         try:
             self._prepare()
         except CraneError as exc:
-            self.log(f"{self.instance_name}: initialisation refused: {exc}", Fmi2Status.error)
+            self.log(f"fmi2ExitInitializationMode: initialisation refused: {exc}",
+                     Fmi2Status.error)
             raise
         self._initialized = True
 
@@ -396,11 +402,11 @@ class CraneSlave(Fmi2Slave):
             self._publish(self._step(current_time, step_size, inputs))
         except CraneError as exc:
             self._failed_at = current_time
-            self.log(f"{self.instance_name}: {exc}", Fmi2Status.error)
+            self.log(f"fmi2DoStep: {exc}", Fmi2Status.error)
             return False
         except Exception:  # a bug must not take the importing process down
             self._failed_at = current_time
-            self.log(f"{self.instance_name}: internal error at t = {current_time:.6g} s:\n"
+            self.log(f"fmi2DoStep: internal error at t = {current_time:.6g} s:\n"
                      f"{traceback.format_exc()}", Fmi2Status.error)
             return False
         self._time = current_time + step_size
@@ -446,7 +452,30 @@ class CraneSlave(Fmi2Slave):
                 "and dicts"
             ) from None
 
+    @staticmethod
+    def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
+        return json.dumps(state, allow_nan=True).encode("utf-8")
+
+    @staticmethod
+    def _fmu_state_from_bytes(data: bytes) -> dict[str, Any]:
+        # pythonfmu calls this on the class: an exception here reaches its C layer with no
+        # instance to give the released references back to (the crash after the second
+        # bad state). A bad payload becomes a state that _set_fmu_state refuses instead.
+        try:
+            state = json.loads(data.decode("utf-8"))
+        except (UnicodeDecodeError, ValueError) as exc:
+            return {"invalid": f"the payload is not a cranefmu FMU state ({exc})"}
+        if not (isinstance(state, dict) and {"vars", "hidden", "meta"} <= state.keys()):
+            return {"invalid": "the payload is not a cranefmu FMU state (keys missing)"}
+        return state
+
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        if "invalid" in state or set(state.get("vars", ())) != {
+                v.name for v in self.vars.values()}:
+            msg = (f"fmi2SetFMUstate: {state.get('invalid', 'the state has other variables')}"
+                   f"; the state of {type(self).__name__} is unchanged")
+            self.log(msg, Fmi2Status.error)
+            raise CraneError(msg)
         for name, value in state["vars"].items():
             setattr(self, name, value)
         self._initialized, self._failed_at, self._time = state["meta"]

@@ -1,0 +1,58 @@
+"""The variable table the native wrapper checks FMI calls against.
+
+``native/fmi2_guard.c`` refuses unknown value references, the wrong type and sets that
+FMI 2.0 forbids (outputs, fixed parameters after initialisation, ...) before any call
+reaches Python; it reads this table from ``binaries/linux64/<modelIdentifier>.variables``
+next to itself once per process. Written from the final modelDescription.xml, so the two
+never disagree. Format (text, one record a line)::
+
+    cranefmu-variables 1
+    guid <GUID>
+    category <log category>
+    var <valueReference> <R|I|B|S> <causality> <variability> <initial or -> <name>
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+#: FMI 2.0 defaults (modelDescription schema) when an attribute is absent.
+_DEFAULT_CAUSALITY = "local"
+_DEFAULT_VARIABILITY = "continuous"
+_TYPES = {"Real": "R", "Integer": "I", "Enumeration": "I", "Boolean": "B", "String": "S"}
+
+
+def _initial(causality: str, variability: str, given: str | None) -> str:
+    """``initial`` of a variable, with FMI 2.0's default (table in section 2.2.7)."""
+    if given:
+        return given
+    if causality in ("parameter",) or variability == "constant":
+        return "exact"
+    if causality in ("calculatedParameter", "output", "local"):
+        return "calculated"
+    return "-"  # inputs and the independent variable have no initial
+
+
+def variable_table(model_description: bytes) -> str:
+    """The table (see the module docstring) of a modelDescription.xml.
+
+    Raises:
+        ValueError: A variable name with white space (the table is space-separated) or
+            a variable without a type element.
+    """
+    root = ET.fromstring(model_description)
+    lines = ["cranefmu-variables 1", f"guid {root.get('guid')}"]
+    lines += [f"category {c.get('name')}" for c in root.iter("Category")]
+    for sv in root.iter("ScalarVariable"):
+        name = sv.get("name", "")
+        if not name or any(ch.isspace() for ch in name):
+            raise ValueError(f"variable name {name!r} is empty or contains white space")
+        kind = next((_TYPES[e.tag] for e in sv if e.tag in _TYPES), None)
+        if kind is None:
+            raise ValueError(f"variable {name!r} has no Real/Integer/Boolean/String element")
+        causality = sv.get("causality", _DEFAULT_CAUSALITY)
+        variability = sv.get("variability", _DEFAULT_VARIABILITY)
+        initial = _initial(causality, variability, sv.get("initial"))
+        lines.append(f"var {sv.get('valueReference')} {kind} {causality} {variability} "
+                     f"{initial} {name}")
+    return "\n".join(lines) + "\n"
