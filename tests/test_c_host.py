@@ -160,3 +160,46 @@ def test_repeated_refusals_leave_the_process_intact(host, fmus) -> None:
     assert [s for n, s in st if n == "setReal"] == [3, 3, 3]
     assert st[-1] == ("terminate", 0)
     assert "corrupted" not in res.stderr and "double free" not in res.stderr
+
+
+def test_worst_cases_are_refused_without_python_in_the_host(host, fmus) -> None:
+    """Garbage FMU state three times in a row (the crash pythonfmu alone had on the second),
+    a bit-flipped and a truncated state, a NaN time, a set on an output, an unknown value
+    reference, the wrong type: each fmi2Error (3) with exactly one message naming the
+    function and the variable; afterwards the instance steps on from the saved state
+    bit-identically, and an error with logging off still reaches the logger."""
+    d = fmus["Drive"]
+    common = ("set F_ref 300", "init 0", "step 5 0.01", "save", "serialize", "step 3 0.01",
+              "get F")
+    res = d.run(host, *common, "deserialize garbage", "deserialize garbage",
+                "deserialize garbage", "deserialize flip", "deserialize short",
+                "stepat nan 0.01", "stepat 0.08 nan", "stepat 0.5 0.01", "set F 1.5",
+                "set 9999 1", "get 9999", "setint T_drive 1", "deserialize good", "restore",
+                "step 3 0.01", "get F", "newquiet", "set T_drive -1", "init 0", "end")
+    assert res.returncode == 0, res.stdout + res.stderr
+    st = statuses(res.stdout)
+    refused = [s for s in st if s[1] != 0]
+    assert refused == [("deSerializeFMUstate", 3)] * 5 + [("doStep", 3)] * 3 + [
+        ("setReal", 3), ("setReal", 3), ("setInteger", 3), ("exitInitializationMode", 3),
+        ("terminate", 3)], res.stdout
+    errors = re.findall(r"^log 3 logStatusError (.*)$", res.stdout, re.M)
+    assert len(errors) == 14, errors  # one message per refusal (the get's included)
+    expect = ["fmi2DeSerializeFMUstate: the bytes are not a serialized cranefmu FMU state"] * 3 + [
+        "fmi2DeSerializeFMUstate: checksum mismatch",
+        "fmi2DeSerializeFMUstate: 20",
+        "fmi2DoStep: currentCommunicationPoint = nan",
+        "fmi2DoStep: communicationStepSize = nan",
+        "fmi2DoStep: currentCommunicationPoint = 0.5 s, but the FMU is at t = 0.08",
+        f"fmi2SetReal: variable 'F' (vr {d.vr['F']}) = 1.5 may not be set in state "
+        "stepComplete: it is an output",
+        "fmi2SetReal: unknown value reference 9999 = 1",
+        "fmi2GetReal: unknown value reference 9999",
+        f"fmi2SetInteger: variable 'T_drive' (vr {d.vr['T_drive']}) = 1 is a Real, not an "
+        "Integer",
+        "fmi2ExitInitializationMode: initialisation refused: parameter 'T_drive' = -1",
+        "fmi2Terminate: not allowed in state error"]
+    for got, want in zip(errors, expect, strict=True):
+        assert got.startswith(want) or (want.endswith(": 20") and "truncated" in got), (got, want)
+    assert "py exception" not in res.stdout and "PyObject" not in res.stdout
+    F = re.findall(rf"^value {d.vr['F']} (\S+) status 0$", res.stdout, re.M)
+    assert len(F) == 2 and F[0] == F[1]  # rerun from the deserialised state: bit-identical

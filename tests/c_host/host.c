@@ -8,8 +8,16 @@
  *   step <n> <h>         n x fmi2DoStep of size h (stops at the first non-OK status)
  *   get <vr>...          fmi2GetReal        (prints "value <vr> <%.17g>")
  *   save / restore       fmi2GetFMUstate / fmi2SetFMUstate
+ *   stepat <t> <h>       one fmi2DoStep from t (any value, e.g. nan)
+ *   setint <vr> <value>  fmi2SetInteger
+ *   logging <0|1>        fmi2SetDebugLogging(loggingOn) without categories
+ *   serialize            fmi2SerializedFMUstateSize + fmi2SerializeFMUstate of the saved state
+ *   deserialize <how>    fmi2DeSerializeFMUstate of the serialized bytes: as they are
+ *                        ("good"), "garbage" (random bytes), "flip" (one bit flipped),
+ *                        "short" (truncated); a good one becomes the saved state
  *   end                  fmi2Terminate, then fmi2FreeInstance
  *   new                  fmi2FreeInstance, then a fresh fmi2Instantiate (t = 0)
+ *   newquiet             the same with loggingOn = fmi2False
  * The logger prints "log <status> <category> <message>" on one line per message.
  */
 #include <dlfcn.h>
@@ -82,6 +90,19 @@ int main(int argc, char **argv) {
     fmi2Status (*getstate)(fmi2Component, fmi2FMUstate *) = sym(lib, "fmi2GetFMUstate");
     fmi2Status (*setstate)(fmi2Component, fmi2FMUstate) = sym(lib, "fmi2SetFMUstate");
     fmi2Status (*terminate)(fmi2Component) = sym(lib, "fmi2Terminate");
+    fmi2Status (*setint)(fmi2Component, const fmi2ValueReference *, size_t, const int *) =
+        sym(lib, "fmi2SetInteger");
+    fmi2Status (*debuglogging)(fmi2Component, int, size_t, const char *const *) =
+        sym(lib, "fmi2SetDebugLogging");
+    fmi2Status (*sersize)(fmi2Component, fmi2FMUstate, size_t *) =
+        sym(lib, "fmi2SerializedFMUstateSize");
+    fmi2Status (*serialize)(fmi2Component, fmi2FMUstate, char *, size_t) =
+        sym(lib, "fmi2SerializeFMUstate");
+    fmi2Status (*deserialize)(fmi2Component, const char *, size_t, fmi2FMUstate *) =
+        sym(lib, "fmi2DeSerializeFMUstate");
+    char *blob = NULL;
+    size_t blob_size = 0;
+    unsigned seed = 12345;
     void (*freeinst)(fmi2Component) = sym(lib, "fmi2FreeInstance");
 
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
@@ -139,9 +160,49 @@ int main(int argc, char **argv) {
             s = setstate(c, state);
             t = saved_t;
             printf("status setFMUstate %d\n", s);
-        } else if (strcmp(cmd, "new") == 0) {
+        } else if (strcmp(cmd, "stepat") == 0 && i + 2 < argc) {
+            double t1 = strtod(argv[++i], NULL);
+            double h = strtod(argv[++i], NULL);
+            s = dostep(c, t1, h, 1);
+            if (s == 0) t = t1 + h;
+            printf("status doStep %d\n", s);
+        } else if (strcmp(cmd, "setint") == 0 && i + 2 < argc) {
+            fmi2ValueReference vr = (fmi2ValueReference)atoi(argv[++i]);
+            int v = atoi(argv[++i]);
+            s = setint(c, &vr, 1, &v);
+            printf("status setInteger %d\n", s);
+        } else if (strcmp(cmd, "logging") == 0 && i + 1 < argc) {
+            s = debuglogging(c, atoi(argv[++i]), 0, NULL);
+            printf("status setDebugLogging %d\n", s);
+        } else if (strcmp(cmd, "serialize") == 0) {
+            s = sersize(c, state, &blob_size);
+            printf("status serializedFMUstateSize %d\n", s);
+            free(blob);
+            blob = malloc(blob_size ? blob_size : 1);
+            s = serialize(c, state, blob, blob_size);
+            printf("status serializeFMUstate %d\n", s);
+        } else if (strcmp(cmd, "deserialize") == 0 && i + 1 < argc) {
+            const char *how = argv[++i];
+            size_t n = blob_size;
+            char *bytes = malloc(n + 1);
+            if (blob != NULL) memcpy(bytes, blob, n);
+            if (strcmp(how, "garbage") == 0) {
+                n = 200 + rand_r(&seed) % 2000;
+                bytes = realloc(bytes, n);
+                for (size_t k = 0; k < n; ++k) bytes[k] = (char)rand_r(&seed);
+            } else if (strcmp(how, "flip") == 0 && n > 0) {
+                bytes[n / 2] ^= 0x10;
+            } else if (strcmp(how, "short") == 0) {
+                n /= 2;
+            }
+            fmi2FMUstate got = NULL;
+            s = deserialize(c, bytes, n, &got);
+            printf("status deSerializeFMUstate %d\n", s);
+            if (s == 0) state = got;
+            free(bytes);
+        } else if (strcmp(cmd, "new") == 0 || strcmp(cmd, "newquiet") == 0) {
             freeinst(c);
-            c = instantiate("host", 1, argv[3], argv[2], &cb, 0, 1);
+            c = instantiate("host", 1, argv[3], argv[2], &cb, 0, strcmp(cmd, "new") == 0);
             printf("instantiate %s\n", c ? "ok" : "null");
             t = 0.0;
             if (c == NULL) return 5;

@@ -330,6 +330,7 @@ static const char *first_var(char *buf, size_t size, const fmi2ValueReference vr
 static fmi2Status check_vrs(Wrapper *w, const char *fn, const fmi2ValueReference vr[],
                             size_t nvr, const void *values, char type, int set) {
     static const char *const type_names[] = {"Real", "Integer", "Boolean", "String"};
+    static const char *const articles[] = {"a", "an", "a", "a"};
     const char *tn = type_names[strchr("RIBS", type) - "RIBS"];
     if (nvr == 0) return fmi2OK;
     if (vr == NULL) return refuse(w, fn, "vr is NULL with nvr = %zu", nvr);
@@ -349,9 +350,12 @@ static fmi2Status check_vrs(Wrapper *w, const char *fn, const fmi2ValueReference
             return refuse(w, fn, "unknown value reference %u%s (vr[%zu]); this FMU has no "
                           "such variable", vr[i], val, i);
         if (v->type != type)
-            return refuse(w, fn, "variable '%s' (vr %u)%s is a %s, not a %s; use fmi2%s%s",
-                          v->name, v->vr, val, type_names[strchr("RIBS", v->type) - "RIBS"],
-                          tn, set ? "Set" : "Get", type_names[strchr("RIBS", v->type) - "RIBS"]);
+        {
+            long k = strchr("RIBS", v->type) - "RIBS", t = strchr("RIBS", type) - "RIBS";
+            return refuse(w, fn, "variable '%s' (vr %u)%s is %s %s, not %s %s; use fmi2%s%s",
+                          v->name, v->vr, val, articles[k], type_names[k], articles[t], tn,
+                          set ? "Set" : "Get", type_names[k]);
+        }
         if (type == 'S' && set && ((const fmi2String *)values)[i] == NULL)
             return refuse(w, fn, "variable '%s' (vr %u): value[%zu] is NULL", v->name, v->vr, i);
         if (!set) continue;
