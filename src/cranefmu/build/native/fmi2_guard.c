@@ -91,6 +91,11 @@ static int load_table(void) {
         snprintf(table.error, sizeof table.error, "cannot locate the wrapper library");
         return 0;
     }
+    /* Pinned: a host that dlcloses and dlopens the FMU per instance (fmpy's FMU2Slave
+     * does) keeps the table, the registries and the pool of parked instances (their
+     * memory would otherwise leak with every reload; pythonfmu's binary stays loaded
+     * anyway, its interpreter thread holds it). */
+    (void)dlopen(info.dli_fname, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE);
     char path[4096];
     size_t len = strlen(info.dli_fname);
     if (len > 3 && strcmp(info.dli_fname + len - 3, ".so") == 0) len -= 3;
@@ -158,6 +163,7 @@ static double dabs(double x) { return x < 0 ? -x : x; }
 struct Guard {
     int state;
     char *name;
+    char *resources; /* fmuResourceLocation, to park the instance under when freed */
     int logging_on;
     unsigned char *cats_on; /* per table category; all zero: every category */
     int any_cat;
@@ -202,6 +208,56 @@ static void live_remove(Node **list, const void *p) {
             break;
         }
     pthread_mutex_unlock(&live_lock);
+}
+
+/* Parked instances: fmi2FreeInstance resets pythonfmu's instance (a fresh Python object,
+ * as fmi2Reset) and keeps it for the next fmi2Instantiate with the same resource location.
+ * pythonfmu's fmi2Instantiate leaks about 5 kB per call (measured: RSS per
+ * instantiate/free cycle without unloading, scripts/soak.py --mode leak); its fmi2Reset
+ * 0.2 kB. */
+#define POOL_MAX 4
+static Wrapper *pool[POOL_MAX];
+static char *pool_resources[POOL_MAX];
+static pthread_mutex_t pool_lock = PTHREAD_MUTEX_INITIALIZER;
+
+static Wrapper *pool_take(const char *resourceLocation) {
+    Wrapper *w = NULL;
+    pthread_mutex_lock(&pool_lock);
+    for (int i = 0; i < POOL_MAX && w == NULL; ++i)
+        if (pool[i] != NULL && pool_resources[i] != NULL &&
+            strcmp(pool_resources[i], resourceLocation) == 0) {
+            w = pool[i];
+            pool[i] = NULL;
+            free(pool_resources[i]);
+            pool_resources[i] = NULL;
+        }
+    pthread_mutex_unlock(&pool_lock);
+    return w;
+}
+
+/* Parks w (its guard already released); 0 if the pool is full or the reset failed. */
+static int pool_put(Wrapper *w, const char *resourceLocation) {
+    if (resourceLocation == NULL || p_fmi2Reset == NULL) return 0;
+    char *res = strdup(resourceLocation);
+    if (res == NULL) return 0;
+    int slot = -1;
+    pthread_mutex_lock(&pool_lock);
+    for (int i = 0; i < POOL_MAX && slot < 0; ++i)
+        if (pool[i] == NULL) slot = i, pool[i] = w; /* reserved */
+    pthread_mutex_unlock(&pool_lock);
+    if (slot < 0 || ((fmi2Status (*)(fmi2Component))p_fmi2Reset)(w->inner) != fmi2OK) {
+        if (slot >= 0) {
+            pthread_mutex_lock(&pool_lock);
+            pool[slot] = NULL;
+            pthread_mutex_unlock(&pool_lock);
+        }
+        free(res);
+        return 0;
+    }
+    pthread_mutex_lock(&pool_lock);
+    pool_resources[slot] = res;
+    pthread_mutex_unlock(&pool_lock);
+    return 1;
 }
 
 /* An FMU state as the host sees it: pythonfmu's state plus the wrapper's own. */
@@ -249,6 +305,7 @@ static fmi2Status refuse(Wrapper *w, const char *fn, const char *fmt, ...) {
 static const char *guard_filter(Wrapper *w, fmi2Status status, const char *category,
                                 const char *text, char *buf, size_t bufsize) {
     struct Guard *g = w->g;
+    if (g == NULL) return NULL; /* parked (being reset for the pool): nobody listens */
     static const char fatal_py[] = "Fatal py exception encountered";
     if (strncmp(text, fatal_py, sizeof fatal_py - 1) == 0) {
         /* pythonfmu's report of an exception: the model has said why already. */
@@ -428,9 +485,10 @@ static struct Guard *guard_new(fmi2String instanceName, fmi2Type fmuType, fmi2St
     else {
         struct Guard *g = calloc(1, sizeof *g);
         unsigned char *cats = calloc(table.ncats + 1, 1);
-        char *name = strdup(instanceName);
-        if (g != NULL && cats != NULL && name != NULL) {
+        char *name = strdup(instanceName), *res = strdup(resourceLocation);
+        if (g != NULL && cats != NULL && name != NULL && res != NULL) {
             g->name = name;
+            g->resources = res;
             g->cats_on = cats;
             g->logging_on = loggingOn != 0;
             g->state = ST_INSTANTIATED;
@@ -439,6 +497,7 @@ static struct Guard *guard_new(fmi2String instanceName, fmi2Type fmuType, fmi2St
         free(g);
         free(cats);
         free(name);
+        free(res);
         snprintf(why, whysize, "fmi2Instantiate: out of memory");
     }
     return NULL;
@@ -447,6 +506,7 @@ static struct Guard *guard_new(fmi2String instanceName, fmi2Type fmuType, fmi2St
 static void guard_free(struct Guard *g) {
     if (g == NULL) return;
     free(g->name);
+    free(g->resources);
     free(g->cats_on);
     free(g);
 }

@@ -226,7 +226,8 @@ static void own_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2St
     if (mapped != status && (category == NULL || category[0] == '\0'))
         category = "logStatusError";
     if (mapped >= fmi2Error) w->g->call_errors++;
-    w->user.logger(w->user.componentEnvironment, instance, mapped, category,
+    (void)instance; /* a parked and reused inner instance knows an older name */
+    w->user.logger(w->user.componentEnvironment, w->g->name, mapped, category,
                    escaped ? escaped : "cranefmu: out of memory formatting a log message");
     free(escaped);
     free(text);
@@ -262,20 +263,23 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
             fprintf(stderr, "%s\n", why);
         return NULL;
     }
-    Wrapper *w = calloc(1, sizeof *w);
+    Wrapper *w = pool_take(resourceLocation); /* a parked instance, reset when freed */
+    int parked = w != NULL;
+    if (w == NULL) w = calloc(1, sizeof *w);
     if (w == NULL) {
         guard_free(g);
         return NULL;
     }
     w->g = g;
     w->user = *functions;
-    w->own = w->user;
+    w->own = w->user; /* same address: a parked inner instance keeps this pointer */
     w->own.logger = own_logger;
     w->own.componentEnvironment = w;
     /* The inner library logs only with loggingOn; guard_filter applies the host's choice
      * (errors always reach the host). */
-    w->inner = ((instantiate_t)p_fmi2Instantiate)(instanceName, fmuType, guid, resourceLocation,
-                                                  &w->own, visible, 1);
+    if (!parked)
+        w->inner = ((instantiate_t)p_fmi2Instantiate)(instanceName, fmuType, guid,
+                                                      resourceLocation, &w->own, visible, 1);
     if (w->inner == NULL) {
         guard_free(g);
         free(w);
@@ -289,7 +293,11 @@ EXPORT void fmi2FreeInstance(fmi2Component c) {
     Wrapper *w;
     if (!guard_instance(c, &w)) return; /* NULL, freed already, or not ours */
     live_remove(&live_instances, w);
+    struct Guard *g = w->g;
+    w->g = NULL;
+    int parked = pool_put(w, g->resources);
+    guard_free(g);
+    if (parked) return;
     if (p_fmi2FreeInstance != NULL) ((void (*)(fmi2Component))p_fmi2FreeInstance)(w->inner);
-    guard_free(w->g);
     free(w);
 }

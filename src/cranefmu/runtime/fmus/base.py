@@ -184,7 +184,7 @@ class CraneSlave(Fmi2Slave):
         if pythonfmu.__version__ != PYTHONFMU_VERSION:
             # Every pythonfmu FMU in a process shares one pythonfmu package; whichever was
             # imported first serves all of them.
-            self.log(f"{self.instance_name}: running with pythonfmu {pythonfmu.__version__} "
+            self.log(f"fmi2Instantiate: running with pythonfmu {pythonfmu.__version__} "
                      f"(another FMU's copy?); built for {PYTHONFMU_VERSION}",
                      Fmi2Status.warning)
 
@@ -254,7 +254,7 @@ class CraneSlave(Fmi2Slave):
                 msg = (f"parameter '{name}' may not change after initialisation "
                        f"(variability fixed); it stays {getattr(self, name)!r}")
                 # Logged as plain text: pythonfmu logs only the exception's repr.
-                self.log(f"{self.instance_name}: {msg}", Fmi2Status.error)
+                self.log(f"fmi2SetReal: {msg}", Fmi2Status.error)
                 raise ParameterError(msg)
             setattr(self, name, value)
             self._dirty = True
@@ -447,7 +447,7 @@ class CraneSlave(Fmi2Slave):
             return json.loads(json.dumps(state, allow_nan=True))
         except (TypeError, ValueError) as exc:
             raise CraneError(
-                f"{self.instance_name}: the FMU state of {type(self).__name__} is not "
+                f"fmi2GetFMUstate: the FMU state of {type(self).__name__} is not "
                 f"JSON-able ({exc}); get_state() must return plain numbers, strings, lists "
                 "and dicts"
             ) from None
