@@ -203,3 +203,39 @@ def test_worst_cases_are_refused_without_python_in_the_host(host, fmus) -> None:
     assert "py exception" not in res.stdout and "PyObject" not in res.stdout
     F = re.findall(rf"^value {d.vr['F']} (\S+) status 0$", res.stdout, re.M)
     assert len(F) == 2 and F[0] == F[1]  # rerun from the deserialised state: bit-identical
+
+
+KEEP_SRC = Path(__file__).parent / "c_host" / "keep.c"
+
+
+def test_threads_reset_reload_and_two_fmus_stay_bit_identical(fmus, tmp_path) -> None:
+    """tests/c_host/keep.c: 2 and 4 instances stepped concurrently from pthreads, one
+    instance called from a new thread for every call, a free without terminate, reset and
+    rerun, dlclose/dlopen and rerun, and a second FMU interleaved with the first: every
+    run's outputs hash equal to the plain run's, bit for bit."""
+    exe = tmp_path / "keep"
+    subprocess.run([CC, "-O1", "-Wall", "-o", str(exe), str(KEEP_SRC), "-ldl", "-lpthread"],
+                   check=True, capture_output=True, timeout=60)
+
+    def args(f: Fmu, input_name: str | None, value: float) -> list[str]:
+        outs = ",".join(str(v.valueReference) for v in f.md.modelVariables
+                        if v.causality == "output")
+        return [str(f.binary), (f.dir / "resources").as_uri(), f.md.guid, outs,
+                str(f.vr[input_name]) if input_name else "-1", repr(value)]
+
+    a, b = fmus["CraneTrajectory"], fmus["Drive"]
+    res = subprocess.run([str(exe), *args(a, None, 0.0), *args(b, "F_ref", 500.0), "150",
+                          "0.01"], env={}, capture_output=True, text=True, timeout=300,
+                         check=False)
+    assert res.returncode == 0 and res.stdout.endswith("done\n"), res.stdout + res.stderr
+    seen: dict[str, list[str]] = {}
+    for line in res.stdout.splitlines():
+        key, _, value = line.partition(" ")
+        seen.setdefault(key, []).append(value)
+    assert "log" not in seen, res.stdout  # no warning or error anywhere
+    hashes = {k: v[0] for k, v in seen.items() if k in ("plain", "B")}
+    for key in ("free_early", "reset", "thread2", "thread4", "hopping", "reloaded", "mixed"):
+        assert seen[key] == [hashes["plain"]] * len(seen[key]), (key, res.stdout)
+    assert len(seen["thread2"]) == 2 and len(seen["thread4"]) == 4
+    assert seen["B_mixed"] == [hashes["B"]]
+    assert hashes["plain"] != hashes["B"]
