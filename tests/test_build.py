@@ -126,7 +126,7 @@ def test_fmu_contains_only_what_it_needs(fmu_paths) -> None:
         assert top == {tag, "pythonfmu", "slavemodule.txt", *entry} and len(entry) == 1
         binaries = {n for n in names if n.startswith("binaries/")}
         assert binaries <= {f"binaries/linux64/{name}.so", f"binaries/linux64/{name}.pythonfmu.so",
-                            f"binaries/win64/{name}.dll"}
+                            f"binaries/linux64/{name}.variables", f"binaries/win64/{name}.dll"}
         assert f"binaries/linux64/{name}.so" in binaries
         others = names - bundled - binaries - {"modelDescription.xml"}
         assert all(n.startswith("resources/") for n in others), others
@@ -276,3 +276,26 @@ def test_non_json_hidden_state_is_refused_with_a_clear_message() -> None:
     d.model.get_state = lambda: {"F": object()}
     with pytest.raises(CraneError, match="not JSON-able"):
         d._get_fmu_state()
+
+
+def test_variable_table_matches_the_model_description(fmu_paths) -> None:
+    """The table the native wrapper checks calls against (cranefmu.build.vartable)."""
+    import xml.etree.ElementTree as ET
+
+    for name, path in fmu_paths.items():
+        with zipfile.ZipFile(path) as z:
+            md = ET.fromstring(z.read("modelDescription.xml"))
+            lines = z.read(f"binaries/linux64/{name}.variables").decode().splitlines()
+        assert lines[0] == "cranefmu-variables 1"
+        assert lines[1] == f"guid {md.get('guid')}"
+        rows = [ln.split() for ln in lines if ln.startswith("var ")]
+        svs = list(md.iter("ScalarVariable"))
+        assert len(rows) == len(svs)
+        for row, sv in zip(rows, svs, strict=True):
+            kind = next(e.tag for e in sv if e.tag in ("Real", "String"))[0]
+            assert row[1:3] == [sv.get("valueReference"), kind], row
+            assert row[3:5] == [sv.get("causality"), sv.get("variability")], row
+            assert row[6] == sv.get("name")
+            # FMI 2.0 defaults: parameters exact, outputs calculated, inputs none.
+            assert row[5] == {"parameter": "exact", "output": "calculated",
+                              "input": "-"}[sv.get("causality")], row
