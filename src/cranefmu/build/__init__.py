@@ -29,8 +29,11 @@ Native wrapper (Linux)
     When a C compiler and a shared libpython exist, the build compiles
     ``native/fmi2_wrapper.c`` into ``binaries/linux64/<id>.so`` and ships pythonfmu's binary
     as ``<id>.pythonfmu.so`` next to it; see that file and :mod:`cranefmu.fmus.base` for
-    the loading and the status mapping. Without a compiler the plain pythonfmu FMU is
-    written and :func:`native_support` says what that means.
+    the loading and the status mapping. ``native/fmi2_guard.c`` (included by it) checks
+    every call against FMI 2.0's state machine and the variable table that
+    :mod:`cranefmu.build.vartable` writes as ``binaries/linux64/<id>.variables``. Without a
+    compiler the plain pythonfmu FMU is written and :func:`native_support` says what that
+    means.
 """
 
 from __future__ import annotations

@@ -17,8 +17,12 @@ initialisation, NaN/inf input checks and the inputs' plausible ranges (``VarSpec
 raising through the C layer, and FMU state including the model's hidden state.
 
 FMI status a user sees (Linux FMUs built with the native wrapper, see
-``cranefmu/native/fmi2_wrapper.c``; pythonfmu's own status in brackets, which is what
-the win64 binary and FMUs built without a C compiler report):
+``cranefmu/build/native/fmi2_wrapper.c``; pythonfmu's own status in brackets, which is what
+the win64 binary and FMUs built without a C compiler report). On Linux the wrapper's
+``fmi2_guard.c`` refuses call-sequence and argument errors (state machine, unknown value
+references, sets FMI forbids, bad times) before they reach this class, and a message
+logged here with status error makes the call's status fmi2Error; the checks below remain
+for the other binaries (docs/using-the-fmus.md lists every case):
 
 ===============================================  ===========================================
 refused step (bad input, workspace limit, step   fmi2Error [fmi2Discard]: ``do_step`` logs
