@@ -429,3 +429,51 @@ def test_model_of_the_state_machine_sees_a_real_difference(fmu_extracted) -> Non
     assert child.close() == 0
     assert other != ref
     assert len({tuple(row) for row in ref}) == CLEAN_STEPS  # the outputs move every step
+
+
+def test_state_decoding_never_raises_into_pythonfmu() -> None:
+    """pythonfmu decodes a serialized state on the class, where an exception reaching its
+    C layer cannot be compensated (the crash after the second bad state in pythonfmu's
+    own binary). Bad payloads become a state that fmi2SetFMUstate refuses instead."""
+    from cranefmu.runtime.fmus.base import CraneSlave
+
+    for blob in (b"", b"\xff\xfe garbage", b"[1, 2]", b'{"vars": {}}', b"null", b"{"):
+        state = CraneSlave._fmu_state_from_bytes(blob)
+        assert isinstance(state, dict) and "invalid" in state, blob
+    good = {"vars": {"x": 1.5}, "hidden": None, "meta": [False, None, 0.0]}
+    assert CraneSlave._fmu_state_from_bytes(CraneSlave._fmu_state_to_bytes(good)) == good
+
+
+@pytest.mark.slow
+def test_plain_pythonfmu_binary_survives_garbage_states(tmp_path) -> None:
+    """Without the native wrapper (pythonfmu's own binary, as on Windows or without a C
+    compiler) garbage FMU states three times in a row, then a refused restore, leave the
+    process and the instance working (it crashed with SIGSEGV at the second)."""
+    from fmpy import extract
+
+    from cranefmu.build import build_fmu
+
+    unzipped = str(extract(str(build_fmu("Drive", tmp_path, native=False)), str(tmp_path / "x")))
+    code = f"""
+import sys
+sys.path.insert(0, {str(Path(__file__).parent)!r})
+from conftest import FmuInstance
+d = FmuInstance("Drive", {unzipped!r}, "plain")
+d.initialize()
+states = [d.slave.deSerializeFMUstate(b"\\x00garbage" * k) for k in (1, 2, 3)]
+try:
+    d.slave.setFMUstate(states[0])
+except Exception as exc:
+    print("refused", getattr(exc, "status", None))
+d.set({{"F_ref": 100.0}})
+d.step(0.01)
+print("F", d.get(["F"])[0])
+print("messages", repr(d.messages(3)))
+d.free()
+"""
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, check=False)
+    assert res.returncode == 0, res.stdout + res.stderr[-3000:]
+    assert "refused 4" in res.stdout  # pythonfmu reports an exception as fmi2Fatal
+    assert "the payload is not a cranefmu FMU state" in res.stdout
+    assert float(res.stdout.split("F ")[1].split()[0]) > 0.0
