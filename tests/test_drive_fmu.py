@@ -75,8 +75,10 @@ def test_bad_F_ref_is_an_error_naming_the_input(fmu_instance, bad: float) -> Non
     assert exc.value.status == 3  # fmi2Error, not Discard
     msg = d.messages(min_status=3)
     assert "F_ref" in msg and "t = 0.03" in msg
-    # Further steps stay refused until the FMU is reset.
-    d.set({"F_ref": 0.0})
+    # Further steps (and, in FMI 2.0's state stepFailed, sets) stay refused until the FMU
+    # is reset or restored.
+    with pytest.raises(FMICallException):
+        d.set({"F_ref": 0.0})
     with pytest.raises(FMICallException):
         d.step(0.01)
     d.slave.terminate()

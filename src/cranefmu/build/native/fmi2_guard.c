@@ -427,8 +427,8 @@ static fmi2Status check_vrs(Wrapper *w, const char *fn, const fmi2ValueReference
                   "it is the independent variable";
         else if (st == ST_STEP_COMPLETE && v->causality == C_PARAMETER &&
                  v->variability != V_TUNABLE)
-            why = "it is a fixed parameter, which may change only before "
-                  "fmi2ExitInitializationMode";
+            why = "it is a fixed parameter, which may not change after initialisation "
+                  "(only before fmi2ExitInitializationMode)";
         else if ((st == ST_INSTANTIATED || st == ST_INIT) && v->causality == C_PARAMETER &&
                  v->initial == I_CALCULATED)
             why = "its initial value is calculated";
