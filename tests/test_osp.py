@@ -79,7 +79,8 @@ REF = [f"trajectory.{a}_ref" for a in "xyz"]
 CRANE_STOP = 5.0
 #: |libcosim - master| of the 3-D load position. Jacobi vs Jacobi: the same arithmetic
 #: (5e-15 m measured). Gauss-Seidel: the master removes the extra step of delay of the
-#: Jacobi loop; measured 4e-6 m over this window and 1.7e-5 m over the full 32 s.
+#: Jacobi loop; measured 3.9e-6 m over this window and 5.7e-6 m over the full 32 s
+#: (scripts/compare_libcosim.py).
 TOL_JACOBI = 1e-9
 TOL_GAUSS_SEIDEL = 1e-4
 
@@ -88,6 +89,7 @@ def _load_error(a: Any, b: Any, b_offset: int) -> np.ndarray:
     return np.sqrt(sum((a[c] - b[c][b_offset:]) ** 2 for c in LOAD))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("config", ["reference_xyz", "drive_swap"])
 def test_libcosim_runs_the_crane_like_the_master(fmu_dir: Path, tmp_path: Path,
                                                  config: str) -> None:

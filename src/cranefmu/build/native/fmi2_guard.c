@@ -267,6 +267,20 @@ typedef struct {
     double t_start, t_stop, time;
 } StateBox;
 
+/* Hands the host a finished text as the format with '%' doubled and no arguments (ctypes
+ * hosts such as fmpy cannot read variable arguments). */
+static void log_finished(const fmi2CallbackFunctions *f, fmi2String instanceName,
+                         fmi2Status status, const char *category, const char *text) {
+    char escaped[2200];
+    size_t n = 0;
+    for (const char *p = text; *p && n + 2 < sizeof escaped; ++p) {
+        escaped[n++] = *p;
+        if (*p == '%') escaped[n++] = '%';
+    }
+    escaped[n] = '\0';
+    f->logger(f->componentEnvironment, instanceName, status, category, escaped);
+}
+
 /* Sends the finished text to the host (format "%s"-safe: '%' doubled, no arguments). */
 static void send_log(Wrapper *w, fmi2Status status, const char *category, const char *text) {
     if (w->user.logger == NULL) return;

@@ -194,7 +194,7 @@ class CraneSlave(Fmi2Slave):
 
     def _init_fast_paths(self) -> None:
         """Tables for the per-step calls (pythonfmu calls a getter/setter closure per
-        variable, which costs more than the models at 33 inputs; profiled, issue 7).
+        variable, which costs more than the models at 33 inputs; profiled).
 
         Every Real variable registered here reads as the attribute of its name (outputs
         once initialised, see :meth:`_output_getter`), and every input writes as one;
