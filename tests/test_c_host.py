@@ -239,3 +239,13 @@ def test_threads_reset_reload_and_two_fmus_stay_bit_identical(fmus, tmp_path) ->
     assert len(seen["thread2"]) == 2 and len(seen["thread4"]) == 4
     assert seen["B_mixed"] == [hashes["B"]]
     assert hashes["plain"] != hashes["B"]
+
+
+def test_instantiate_with_another_fmus_guid_is_refused(host, fmus) -> None:
+    d = fmus["Drive"]
+    res = subprocess.run([str(host), str(d.binary), (d.dir / "resources").as_uri(),
+                          fmus["CranePlant"].md.guid, "end"], env={}, capture_output=True,
+                         text=True, timeout=60, check=False)
+    assert res.returncode == 5 and "instantiate null" in res.stdout, res.stdout + res.stderr
+    assert re.search(r"^log 3 logStatusError fmi2Instantiate: GUID '[^']+' does not match "
+                     rf"this FMU's '{d.md.guid}'", res.stdout, re.M), res.stdout
