@@ -20,6 +20,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from .fmi3types import is_fmi3, normalise_types
 from .ordering import stepping_order
 from .system import (
     EXCHANGE_TYPES,
@@ -37,7 +38,7 @@ def read_model_description(path: Path | str) -> Any:
     """fmpy's model description of ``path`` (cached by path, mtime and size).
 
     Raises:
-        SystemDefinitionError: Missing file, not an FMU, or not FMI 2.0 co-simulation.
+        SystemDefinitionError: Missing file, not an FMU, or not FMI 2.0/3.0 co-simulation.
     """
     from fmpy import read_model_description as _read
 
@@ -51,12 +52,13 @@ def read_model_description(path: Path | str) -> Any:
             md = _read(str(p), validate=False)
         except Exception as exc:  # fmpy raises plain exceptions for broken archives
             raise SystemDefinitionError(f"{str(p)!r} is not a readable FMU: {exc}") from None
-        if md.fmiVersion != "2.0" or md.coSimulation is None:
+        if not (md.fmiVersion == "2.0" or is_fmi3(md)) or md.coSimulation is None:
             raise SystemDefinitionError(
                 f"{str(p)!r} is FMI {md.fmiVersion} "
                 f"{'with' if md.coSimulation else 'without'} co-simulation; "
-                "the master needs FMI 2.0 co-simulation")
-        _MD_CACHE[key] = md
+                "the master needs FMI 2.0 or 3.0 co-simulation")
+        # FMI 3.0 types in the master's (FMI 2.0) names: cranefmu.cosim.fmi3types.
+        _MD_CACHE[key] = normalise_types(md) if is_fmi3(md) else md
     return _MD_CACHE[key]
 
 

@@ -1,4 +1,5 @@
-"""Co-simulation master for FMI 2.0 co-simulation FMUs, built on fmpy: the run.
+"""Co-simulation master for FMI 2.0 and FMI 3.0 co-simulation FMUs (mixed freely; FMI 3.0
+in :mod:`cranefmu.cosim.fmi3slave`), built on fmpy: the run.
 
 A :class:`~cranefmu.cosim.system.System` lists FMU instances, connections and the master
 settings; :func:`simulate_system` checks it (:func:`~cranefmu.cosim.checks.check_system`),
@@ -15,7 +16,8 @@ Stepping (communication step ``h``, points ``t_k = start + k h``)
     ``n - 1``.
 
 Initialisation
-    instantiate, setupExperiment, parameters and start values, enterInitializationMode,
+    instantiate, setupExperiment (FMI 3.0: start and stop go to enterInitializationMode),
+    parameters and start values, enterInitializationMode,
     outputs of every FMU, then ``init_passes`` passes in stepping order of (inputs <- the
     outputs they are connected to, read outputs), exitInitializationMode, read outputs.
 
@@ -54,6 +56,8 @@ from .checks import (
     resolve_connections,
 )
 from .failure import CoSimulationError, make_failure, write_outputs
+from .fmi3slave import make_slave
+from .fmi3types import instantiation_token
 from .observers import Observer, ProgressBar, interactive
 from .ordering import stepping_order
 from .results import Results
@@ -149,7 +153,8 @@ class _Run:
             "step_timeout": system.step_timeout,
             "fmus": [{"name": f.name, "path": str(Path(f.path).resolve()),
                       "sha256": _sha256(Path(f.path)), "model_name": self.mds[f.name].modelName,
-                      "guid": self.mds[f.name].guid, "parameters": dict(f.parameters)}
+                      "guid": instantiation_token(self.mds[f.name]),
+                      "parameters": dict(f.parameters)}
                      for f in system.fmus],
             "connections": [str(c) for c in self.conns],
             "unconnected_inputs": chk.unconnected,
@@ -304,10 +309,10 @@ class _Run:
                     w = _time.perf_counter() - w
                     if w > timeout and st <= 1:
                         raise CallFailed(slave, "timeout", None,
-                                         f"fmi2DoStep took {w:.3g} s of wall time "
+                                         f"{slave.DO_STEP} took {w:.3g} s of wall time "
                                          f"(step_timeout {timeout:g} s)")
                 if st > 1:
-                    slave.check("fmi2DoStep", st)
+                    slave.check(slave.DO_STEP, st)
                 if gauss_seidel:
                     for g in gets:
                         g()
@@ -332,7 +337,7 @@ class _Run:
 
 def simulate_system(system: System, *, out_dir: Path | None = None,
                     progress: bool = False, observers: Sequence[Observer] = (),
-                    slave_factory: SlaveFactory = Slave) -> Results:
+                    slave_factory: SlaveFactory = make_slave) -> Results:
     """Run ``system`` from ``start`` to ``stop``.
 
     Args:
@@ -342,7 +347,8 @@ def simulate_system(system: System, *, out_dir: Path | None = None,
             :func:`~cranefmu.cosim.observers.interactive`).
         observers: Further observers of the run (module docstring, "Hooks").
         slave_factory: Creates each instance: ``(spec, model description, extraction
-            folder) -> Slave``.
+            folder) -> Slave``; the default gives FMI 2.0 and FMI 3.0 FMUs their slave
+            (:func:`cranefmu.cosim.fmi3slave.make_slave`).
 
     Returns:
         The recorded results; ``meta`` holds the settings, FMU paths and sha256, the
