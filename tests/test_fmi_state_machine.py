@@ -451,9 +451,12 @@ def test_plain_pythonfmu_binary_survives_garbage_states(tmp_path) -> None:
     process and the instance working (it crashed with SIGSEGV at the second)."""
     from fmpy import extract
 
-    from cranefmu.build import build_fmu
-
-    unzipped = str(extract(str(build_fmu("Drive", tmp_path, native=False)), str(tmp_path / "x")))
+    # Built in a child: building in this process would drop the running FMUs' bundle from
+    # sys.modules (cranefmu.build cleans up the package it imported).
+    subprocess.run([sys.executable, "-c", "from cranefmu.build import build_fmu; "
+                    f"build_fmu('Drive', {str(tmp_path)!r}, native=False)"],
+                   check=True, capture_output=True, timeout=300)
+    unzipped = str(extract(str(tmp_path / "Drive.fmu"), str(tmp_path / "x")))
     code = f"""
 import sys
 sys.path.insert(0, {str(Path(__file__).parent)!r})

@@ -267,37 +267,41 @@ typedef struct {
     double t_start, t_stop, time;
 } StateBox;
 
-/* Hands the host a finished text as the format with '%' doubled and no arguments (ctypes
- * hosts such as fmpy cannot read variable arguments). */
-static void log_finished(const fmi2CallbackFunctions *f, fmi2String instanceName,
-                         fmi2Status status, const char *category, const char *text) {
-    char escaped[2200];
-    size_t n = 0;
-    for (const char *p = text; *p && n + 2 < sizeof escaped; ++p) {
-        escaped[n++] = *p;
-        if (*p == '%') escaped[n++] = '%';
-    }
-    escaped[n] = '\0';
-    f->logger(f->componentEnvironment, instanceName, status, category, escaped);
-}
-
-/* Sends the finished text to the host (format "%s"-safe: '%' doubled, no arguments). */
-static void send_log(Wrapper *w, fmi2Status status, const char *category, const char *text) {
-    if (w->user.logger == NULL) return;
+/* The text with '%' doubled (malloc'd, NULL without memory): hosts get finished text as
+ * the format with no arguments, which printf-style hosts print right and hosts that cannot
+ * read variable arguments (ctypes callbacks such as fmpy's) still get whole. */
+static char *escape_percent(const char *text) {
     size_t n = 0;
     for (const char *p = text; *p; ++p) n += (*p == '%') ? 2 : 1;
     char *escaped = malloc(n + 1);
-    if (escaped != NULL) {
-        char *q = escaped;
-        for (const char *p = text; *p; ++p) {
-            *q++ = *p;
-            if (*p == '%') *q++ = '%';
-        }
-        *q = '\0';
+    if (escaped == NULL) return NULL;
+    char *q = escaped;
+    for (const char *p = text; *p; ++p) {
+        *q++ = *p;
+        if (*p == '%') *q++ = '%';
     }
+    *q = '\0';
+    return escaped;
+}
+
+static const char out_of_memory[] = "cranefmu: out of memory formatting a log message";
+
+/* A message of fmi2Instantiate, before there is an instance. */
+static void log_finished(const fmi2CallbackFunctions *f, fmi2String instanceName,
+                         fmi2Status status, const char *category, const char *text) {
+    char *escaped = escape_percent(text);
+    f->logger(f->componentEnvironment, instanceName, status, category,
+              escaped ? escaped : out_of_memory);
+    free(escaped);
+}
+
+/* Sends a finished text to the host as the instance's message; counts errors. */
+static void send_log(Wrapper *w, fmi2Status status, const char *category, const char *text) {
+    if (w->user.logger == NULL) return;
     if (status >= fmi2Error) w->g->call_errors++;
+    char *escaped = escape_percent(text);
     w->user.logger(w->user.componentEnvironment, w->g->name, status, category,
-                   escaped ? escaped : "cranefmu: out of memory formatting a log message");
+                   escaped ? escaped : out_of_memory);
     free(escaped);
 }
 

@@ -191,46 +191,26 @@ static fmi2Status map_status(fmi2Status s) {
 /* Argument and state checks of every FMI function but fmi2Instantiate/FreeInstance. */
 #include "fmi2_guard.c"
 
-/* Formats the inner library's message and hands the host the finished text as the format
- * argument with '%' doubled and no variable arguments: printf-style hosts print it right, and
- * hosts that cannot read variable arguments (ctypes callbacks such as fmpy's) still get the
- * whole message. */
+/* Formats the inner library's message and passes it through the guard's filter to the
+ * host as finished text (send_log in fmi2_guard.c). */
 static void own_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
                        fmi2String category, fmi2String message, ...) {
     Wrapper *w = (Wrapper *)env;
+    (void)instance; /* a parked and reused inner instance knows an older name */
     if (w == NULL || w->user.logger == NULL) return;
     va_list ap;
     va_start(ap, message);
     char *text = NULL;
     if (vasprintf(&text, message ? message : "", ap) < 0) text = NULL;
     va_end(ap);
-    const char *src = text ? text : (message ? message : "");
     char replaced[2048];
-    src = guard_filter(w, map_status(status), category, src, replaced, sizeof replaced);
-    if (src == NULL) {
-        free(text);
-        return;
-    }
-    size_t n = 0;
-    for (const char *p = src; *p; ++p) n += (*p == '%') ? 2 : 1;
-    char *escaped = malloc(n + 1);
-    if (escaped != NULL) {
-        char *q = escaped;
-        for (const char *p = src; *p; ++p) {
-            *q++ = *p;
-            if (*p == '%') *q++ = '%';
-        }
-        *q = '\0';
-    }
     fmi2Status mapped = map_status(status);
+    const char *src = guard_filter(w, mapped, category, text ? text : (message ? message : ""),
+                                   replaced, sizeof replaced);
     /* pythonfmu logs exceptions with an empty category; name the one a host filters on. */
     if (mapped != status && (category == NULL || category[0] == '\0'))
         category = "logStatusError";
-    if (mapped >= fmi2Error) w->g->call_errors++;
-    (void)instance; /* a parked and reused inner instance knows an older name */
-    w->user.logger(w->user.componentEnvironment, w->g->name, mapped, category,
-                   escaped ? escaped : "cranefmu: out of memory formatting a log message");
-    free(escaped);
+    if (src != NULL) send_log(w, mapped, category, src);
     free(text);
 }
 
