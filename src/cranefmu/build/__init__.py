@@ -18,7 +18,9 @@ modelDescription.xml (:mod:`cranefmu.build.model_description`)
 
 Native wrapper (:mod:`cranefmu.build.native`, Linux)
     ``native/fmi2_wrapper.c`` as ``binaries/linux64/<id>.so`` in front of pythonfmu's
-    binary, so C hosts without Python in the process can load the FMU.
+    binary, so C hosts without Python in the process can load the FMU; its
+    ``fmi2_guard.c`` checks every call against the variable table
+    (:mod:`cranefmu.build.vartable`) written as ``binaries/linux64/<id>.variables``.
 
 FMI 3.0 (:mod:`cranefmu.build.fmi3`)
     The same models as FMI 3.0 co-simulation FMUs (pythonfmu3), into ``fmus/fmi3/``.
@@ -46,6 +48,7 @@ from .bundle import (
 )
 from .model_description import patch_model_description
 from .native import (
+    NATIVE_GUARD,
     NATIVE_SOURCE,
     NativeSupport,
     compile_wrapper,
@@ -55,6 +58,7 @@ from .native import (
     wrapper_bytes,
 )
 from .units import BASE_UNITS, Dimension, parse_unit
+from .vartable import variable_table
 
 __all__ = [
     "BASE_UNITS", "ENTRY_PRELUDE", "FMU_MODULES", "NATIVE_SOURCE", "PYTHONFMU_VERSION",
@@ -93,12 +97,17 @@ def build_fmu(name: str, out_dir: Path | str, native: bool | None = None) -> Pat
         raw = build_raw(lambda entry, files: FmuBuilder.build_FMU(
             entry, dest=tmpd / "raw" / f"{name}.fmu", project_files=files),
             tmpd, tag, script, entry_script(name, tag, script))
+        key = embedded_python.cache_key(NATIVE_SOURCE) + NATIVE_GUARD.read_bytes()
         wrapper = wrapper_bytes(support.compiler or "", support.libpython, support.soname,
-                                embedded_python.cache_key(NATIVE_SOURCE)) if use_native else None
+                                key) if use_native else None
 
         def change(member: str, data: bytes) -> list[tuple[str, bytes]]:
             if member == "modelDescription.xml":
-                return [(member, patch_model_description(data, cls, tag, wrapper is not None))]
+                md = patch_model_description(data, cls, tag, wrapper is not None)
+                if wrapper is None:
+                    return [(member, md)]
+                # What the wrapper checks calls against.
+                return [(member, md), (f"binaries/linux64/{name}.variables", variable_table(md))]
             if wrapper is not None and member == binary:
                 return [(f"binaries/linux64/{name}.pythonfmu.so", data), (member, wrapper)]
             return [(member, data)]

@@ -27,6 +27,8 @@ from pathlib import Path
 from . import embedded_python
 
 NATIVE_SOURCE = Path(__file__).resolve().parent / "native" / "fmi2_wrapper.c"
+#: Included by NATIVE_SOURCE: argument and state checks of every FMI function.
+NATIVE_GUARD = NATIVE_SOURCE.parent / "fmi2_guard.c"
 
 
 @dataclass

@@ -11,6 +11,7 @@ pythonfmu version check.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from typing import Any
 
@@ -18,6 +19,7 @@ import pythonfmu
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
+from ..errors import CraneError
 from ..params import ParamSpec, VarSpec
 from .common import CraneFmu, StringParam, fmi_class, install_c_entries
 
@@ -30,6 +32,9 @@ C_ENTRY_POINTS = (
     "terminate", "get_real", "get_integer", "get_boolean", "get_string", "set_real",
     "set_integer", "set_boolean", "set_string", "_get_fmu_state", "_set_fmu_state",
 )
+
+#: Key of the state _fmu_state_from_bytes returns for bytes that are not a state.
+_INVALID = "invalid"
 
 _CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
               "output": Fmi2Causality.output}
@@ -50,7 +55,7 @@ class CraneSlave(CraneFmu, Fmi2Slave):
         if pythonfmu.__version__ != PYTHONFMU_VERSION:
             # Every pythonfmu FMU in a process shares one pythonfmu package; whichever was
             # imported first serves all of them.
-            self.log(f"{self.instance_name}: running with pythonfmu {pythonfmu.__version__} "
+            self.log(f"fmi2Instantiate: running with pythonfmu {pythonfmu.__version__} "
                      f"(another FMU's copy?); built for {PYTHONFMU_VERSION}",
                      Fmi2Status.warning)
 
@@ -85,6 +90,32 @@ class CraneSlave(CraneFmu, Fmi2Slave):
 
     get_real = CraneFmu._fast_get_reals
     set_real = CraneFmu._fast_set_reals
+
+    @staticmethod
+    def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
+        return json.dumps(state, allow_nan=True).encode("utf-8")
+
+    @staticmethod
+    def _fmu_state_from_bytes(data: bytes) -> dict[str, Any]:
+        # pythonfmu calls this on the class: an exception here reaches its C layer with no
+        # instance to give the released references back to (the crash after the second
+        # bad state). A bad payload becomes a state that _set_fmu_state refuses instead.
+        try:
+            state = json.loads(data.decode("utf-8"))
+        except (UnicodeDecodeError, ValueError) as exc:
+            return {_INVALID: f"the payload is not a cranefmu FMU state ({exc})"}
+        if not (isinstance(state, dict) and {"vars", "hidden", "meta"} <= state.keys()):
+            return {_INVALID: "the payload is not a cranefmu FMU state (keys missing)"}
+        return state
+
+    def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        if _INVALID in state or set(state.get("vars", ())) != {
+                v.name for v in self.vars.values()}:
+            msg = (f"fmi2SetFMUstate: {state.get(_INVALID, 'the state has other variables')}"
+                   f"; the state of {type(self).__name__} is unchanged")
+            self.log(msg, Fmi2Status.error)
+            raise CraneError(msg)
+        CraneFmu._set_fmu_state(self, state)
 
 
 install_c_entries(CraneSlave)

@@ -248,7 +248,7 @@ class CraneFmu:
                 msg = (f"parameter '{name}' may not change after initialisation "
                        f"(variability fixed); it stays {getattr(self, name)!r}")
                 # Logged as plain text: the libraries log only the exception's repr.
-                self.log(f"{self.instance_name}: {msg}", self.ERROR)
+                self.log(f"{self.FMI_PREFIX}SetReal: {msg}", self.ERROR)
                 raise ParameterError(msg)
             setattr(self, name, value)
             self._dirty = True
@@ -258,7 +258,13 @@ class CraneFmu:
         def getter() -> float:
             if not self._initialized:
                 # Initialisation mode: outputs follow the parameters and inputs set so far.
-                self._prepare()
+                try:
+                    self._prepare()
+                except CraneError as exc:
+                    # The one message of the refused get (the C layer adds none of use).
+                    self.log(f"{self.FMI_PREFIX}GetReal: output '{name}' cannot be "
+                             f"computed yet: {exc}", self.ERROR)
+                    raise
             return getattr(self, name)
         return getter
 
@@ -361,7 +367,8 @@ class CraneFmu:
         try:
             self._prepare()
         except CraneError as exc:
-            self.log(f"{self.instance_name}: initialisation refused: {exc}", self.ERROR)
+            self.log(f"{self.FMI_PREFIX}ExitInitializationMode: initialisation refused: "
+                     f"{exc}", self.ERROR)
             raise
         self._initialized = True
 
@@ -392,11 +399,11 @@ class CraneFmu:
             self._publish(self._step(current_time, step_size, inputs))
         except CraneError as exc:
             self._failed_at = current_time
-            self.log(f"{self.instance_name}: {exc}", self.ERROR)
+            self.log(f"{self.FMI_PREFIX}DoStep: {exc}", self.ERROR)
             return False
         except Exception:  # a bug must not take the importing process down
             self._failed_at = current_time
-            self.log(f"{self.instance_name}: internal error at t = {current_time:.6g} s:\n"
+            self.log(f"{self.FMI_PREFIX}DoStep: internal error at t = {current_time:.6g} s:\n"
                      f"{traceback.format_exc()}", self.ERROR)
             return False
         self._time = current_time + step_size
@@ -437,7 +444,7 @@ class CraneFmu:
             return json.loads(json.dumps(state, allow_nan=True))
         except (TypeError, ValueError) as exc:
             raise CraneError(
-                f"{self.instance_name}: the FMU state of {type(self).__name__} is not "
+                f"{self.FMI_PREFIX}GetFMUstate: the FMU state of {type(self).__name__} is not "
                 f"JSON-able ({exc}); get_state() must return plain numbers, strings, lists "
                 "and dicts"
             ) from None
