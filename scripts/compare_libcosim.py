@@ -21,7 +21,8 @@ import numpy as np
 from cranefmu.cosim.config import load_config
 from cranefmu.cosim.master import simulate_system
 from cranefmu.cosim.osp import simulate_ssp_libcosim
-from cranefmu.cosim.ssp import export_ssp, load_ssp
+from cranefmu.cosim.ssp import export_ssp
+from cranefmu.cosim.ssp_read import load_ssp
 
 LOAD = [f"plant.{a}_load" for a in "xyz"]
 REF = [f"trajectory.{a}_ref" for a in "xyz"]

@@ -128,7 +128,8 @@ def test_fmi2_and_fmi3_fmus_of_one_model_in_one_process(fmu_paths, fmu3_paths) -
 
 
 def test_export_ssp_writes_the_fmi3_fmus(both_dirs, tmp_path) -> None:
-    from cranefmu.cosim.ssp import export_ssp, read_ssp
+    from cranefmu.cosim.ssp import export_ssp
+    from cranefmu.cosim.ssp_read import read_ssp
 
     sc = load_config(REFERENCE, {"stop": 0.5}, fmu_dir=both_dirs / "fmi3")
     out = export_ssp(sc.system, tmp_path / "ref3.ssp")

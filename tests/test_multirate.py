@@ -20,7 +20,8 @@ from cranefmu.analysis.metrics import compute_metrics
 from cranefmu.cosim.config import ConfigError, load_config
 from cranefmu.cosim.master import FmuSpec, System, SystemDefinitionError, simulate_system
 from cranefmu.cosim.osp import simulate_ssp_libcosim
-from cranefmu.cosim.ssp import export_ssp, load_ssp
+from cranefmu.cosim.ssp import export_ssp
+from cranefmu.cosim.ssp_read import load_ssp
 
 H = 1e-3
 PATH = json.dumps([{"t": 0, "x": 4.0, "y": 0.0, "z": -2.0},

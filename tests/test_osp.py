@@ -17,7 +17,8 @@ import pytest
 
 from cranefmu.cosim.master import simulate_system
 from cranefmu.cosim.osp import OspError, simulate_ssp_libcosim
-from cranefmu.cosim.ssp import export_ssp, load_ssp
+from cranefmu.cosim.ssp import export_ssp
+from cranefmu.cosim.ssp_read import load_ssp
 from test_ssp import H, T, chain, expected_chain
 
 
@@ -125,7 +126,8 @@ def test_fmpy_ssp_runner_cannot_start_the_crane(fmu_dir: Path, tmp_path: Path) -
     from fmpy.ssp.simulation import simulate_ssp
 
     from cranefmu.cosim.config import load_config
-    from cranefmu.cosim.ssp import SspError, fmpy_parameter_set
+    from cranefmu.cosim.ssp import SspError
+    from cranefmu.cosim.ssp_read import fmpy_parameter_set
 
     scenario = load_config(REPO / "sim_configs" / "reference_xyz.toml", {"stop": 0.01},
                            fmu_dir=fmu_dir)

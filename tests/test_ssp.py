@@ -19,15 +19,8 @@ import numpy as np
 import pytest
 
 from cranefmu.cosim.master import FmuSpec, System, check_system, simulate_system
-from cranefmu.cosim.ssp import (
-    NS,
-    SspError,
-    export_ssp,
-    fmpy_parameter_set,
-    load_ssp,
-    load_ssp_scenario,
-    read_ssp,
-)
+from cranefmu.cosim.ssp import NS, SspError, export_ssp
+from cranefmu.cosim.ssp_read import fmpy_parameter_set, load_ssp, load_ssp_scenario, read_ssp
 
 H = 1e-3
 F_CMD = 1000.0

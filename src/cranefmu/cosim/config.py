@@ -61,7 +61,7 @@ from typing import Any
 
 from ..runtime.errors import CraneError, ParameterError
 from ..runtime.fmus import FMU_MODULES, fmu_class
-from . import ssp
+from . import ssp_read
 from .checks import check_system, read_model_description
 from .scenario import METRIC_NAMES, MetricSettings, Scenario
 from .system import FmuSpec, System, SystemDefinitionError
@@ -474,7 +474,7 @@ def load_scenario(path: Path | str, overrides: Mapping[str, Any] | None = None, 
                   fmu_dir: Path | str | None = None) -> Scenario:
     """A scenario from a ``.toml`` config or an ``.ssp`` archive (dispatch on the suffix).
 
-    SSP archives are read by :func:`cranefmu.cosim.ssp.load_ssp_scenario`. For them,
+    SSP archives are read by :func:`cranefmu.cosim.ssp_read.load_ssp_scenario`. For them,
     overrides may set simulation keys (``"stop"``, ``"simulation.algorithm"``, ...) and
     ``"inst.param"`` values; ``fmu_dir`` does not apply (the archive carries its FMUs).
     """
@@ -486,7 +486,7 @@ def load_scenario(path: Path | str, overrides: Mapping[str, Any] | None = None, 
     if not path.is_file():
         raise ConfigError(path, "", "the file does not exist")
     try:
-        scenario = ssp.load_ssp_scenario(path)
+        scenario = ssp_read.load_ssp_scenario(path)
     except CraneError as exc:
         raise ConfigError(path, "", str(exc)) from None
     system = scenario.system

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..runtime.errors import CraneError
 from .results import Results
-from .ssp import read_ssp
+from .ssp_read import read_ssp
 
 #: libcosim counts time in integer nanoseconds.
 _NS = 1_000_000_000
