@@ -257,8 +257,9 @@ def test_bad_state_bytes_are_refused_and_the_instance_goes_on(host3, fmus3) -> N
                 "garbage", "step 2 0.01", "get F", "end")
     assert res.returncode == 0, res.stdout + res.stderr
     assert re.findall(r"^status garbage (\d) (\d) (\d)", res.stdout, re.M) == \
-        [("0", "3", "0")] * 3
-    assert "not an FMU state of Drive" in res.stdout
+        [("3", "3", "0")] * 3  # refused by the header check, before pythonfmu3 decodes
+    assert len([m for _, _, m in logs(res.stdout)
+                if "fmi3DeserializeFMUState: 5 bytes are not a cranefmu FMU state" in m]) == 3
     assert d.values(res.stdout)["F"] == [pytest.approx(50 * (1 - math.exp(-0.04 / 0.01)))]
     assert "corrupted" not in res.stderr and "double free" not in res.stderr
 

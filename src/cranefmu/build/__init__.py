@@ -48,6 +48,7 @@ from .bundle import (
 )
 from .model_description import patch_model_description
 from .native import (
+    NATIVE_COMMON,
     NATIVE_GUARD,
     NATIVE_SOURCE,
     NativeSupport,
@@ -97,7 +98,8 @@ def build_fmu(name: str, out_dir: Path | str, native: bool | None = None) -> Pat
         raw = build_raw(lambda entry, files: FmuBuilder.build_FMU(
             entry, dest=tmpd / "raw" / f"{name}.fmu", project_files=files),
             tmpd, tag, script, entry_script(name, tag, script))
-        key = embedded_python.cache_key(NATIVE_SOURCE) + NATIVE_GUARD.read_bytes()
+        key = (embedded_python.cache_key(NATIVE_SOURCE) + NATIVE_GUARD.read_bytes()
+               + NATIVE_COMMON.read_bytes())
         wrapper = wrapper_bytes(support.compiler or "", support.libpython, support.soname,
                                 key) if use_native else None
 

@@ -39,7 +39,7 @@ from ..runtime.fmus import FMU_MODULES, fmu_class
 from . import embedded_python
 from .bundle import USE_OWN_COPY, available_fmus, build_raw, package_tag, rewrite_fmu
 from .model_description import _fmt, place_units_and_experiment, set_unit_and_range
-from .native import NativeSupport, native_support, wrapper_bytes
+from .native import NATIVE_COMMON, NativeSupport, native_support, wrapper_bytes
 from .units import Dimension, parse_unit
 
 #: The pythonfmu3 release whose C binary and Python package the FMI 3.0 FMUs are built with.
@@ -164,7 +164,8 @@ def patch_model_description3(xml: bytes, cls: Any, tag: str, native: bool) -> by
 def wrapper3_bytes(support: NativeSupport) -> bytes:
     """The compiled FMI 3.0 wrapper (once per process and configuration)."""
     return wrapper_bytes(support.compiler or "", support.libpython, support.soname,
-                         embedded_python.cache_key(NATIVE_SOURCE3), NATIVE_SOURCE3,
+                         embedded_python.cache_key(NATIVE_SOURCE3) + NATIVE_COMMON.read_bytes(),
+                         NATIVE_SOURCE3,
                          (f"-I{fmi3_headers()}",))
 
 

@@ -29,6 +29,8 @@ from . import embedded_python
 NATIVE_SOURCE = Path(__file__).resolve().parent / "native" / "fmi2_wrapper.c"
 #: Included by NATIVE_SOURCE: argument and state checks of every FMI function.
 NATIVE_GUARD = NATIVE_SOURCE.parent / "fmi2_guard.c"
+#: Included by the guard and by native/fmi3_wrapper.c: what both wrappers share.
+NATIVE_COMMON = NATIVE_SOURCE.parent / "guard_common.c"
 
 
 @dataclass

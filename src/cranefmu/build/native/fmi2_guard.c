@@ -30,6 +30,8 @@
  * messages follow loggingOn and fmi2SetDebugLogging's categories.
  */
 
+#include "guard_common.c"
+
 enum { ST_INSTANTIATED, ST_INIT, ST_STEP_COMPLETE, ST_STEP_FAILED, ST_TERMINATED, ST_ERROR,
        ST_FATAL, ST_COUNT };
 static const char *const state_names[ST_COUNT] = {
@@ -174,42 +176,6 @@ struct Guard {
     fmi2Status last_step;
 };
 
-/* Live instances and FMU states: a pointer a host passes is used only if it is listed. */
-typedef struct Node { void *p; struct Node *next; } Node;
-static Node *live_instances, *live_states;
-static pthread_mutex_t live_lock = PTHREAD_MUTEX_INITIALIZER;
-
-static void live_add(Node **list, void *p) {
-    Node *n = malloc(sizeof *n);
-    if (n == NULL) return;
-    pthread_mutex_lock(&live_lock);
-    n->p = p;
-    n->next = *list;
-    *list = n;
-    pthread_mutex_unlock(&live_lock);
-}
-
-static int live_has(Node **list, const void *p) {
-    if (p == NULL) return 0;
-    pthread_mutex_lock(&live_lock);
-    Node *n = *list;
-    while (n != NULL && n->p != p) n = n->next;
-    pthread_mutex_unlock(&live_lock);
-    return n != NULL;
-}
-
-static void live_remove(Node **list, const void *p) {
-    pthread_mutex_lock(&live_lock);
-    for (Node **q = list; *q != NULL; q = &(*q)->next)
-        if ((*q)->p == p) {
-            Node *n = *q;
-            *q = n->next;
-            free(n);
-            break;
-        }
-    pthread_mutex_unlock(&live_lock);
-}
-
 /* Parked instances: fmi2FreeInstance resets pythonfmu's instance (a fresh Python object,
  * as fmi2Reset) and keeps it for the next fmi2Instantiate with the same resource location.
  * pythonfmu's fmi2Instantiate leaks about 5 kB per call (measured: RSS per
@@ -267,22 +233,6 @@ typedef struct {
     double t_start, t_stop, time;
 } StateBox;
 
-/* The text with '%' doubled (malloc'd, NULL without memory): hosts get finished text as
- * the format with no arguments, which printf-style hosts print right and hosts that cannot
- * read variable arguments (ctypes callbacks such as fmpy's) still get whole. */
-static char *escape_percent(const char *text) {
-    size_t n = 0;
-    for (const char *p = text; *p; ++p) n += (*p == '%') ? 2 : 1;
-    char *escaped = malloc(n + 1);
-    if (escaped == NULL) return NULL;
-    char *q = escaped;
-    for (const char *p = text; *p; ++p) {
-        *q++ = *p;
-        if (*p == '%') *q++ = '%';
-    }
-    *q = '\0';
-    return escaped;
-}
 
 static const char out_of_memory[] = "cranefmu: out of memory formatting a log message";
 
@@ -819,30 +769,6 @@ EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) {
     return fmi2OK;
 }
 
-/* Serialized state: header (little-endian, as the Linux targets) then pythonfmu's payload. */
-#define STATE_MAGIC "CRANEFMU"
-#define STATE_FORMAT 1u
-typedef struct {
-    char magic[8];
-    uint32_t format, header_size;
-    char guid[64];
-    uint32_t state, stop_defined;
-    double t_start, t_stop, time;
-    uint64_t payload_size;
-    uint64_t checksum; /* FNV-1a 64 of the header (this field zero) and the payload */
-} StateHeader;
-
-static uint64_t fnv1a(uint64_t h, const void *data, size_t n) {
-    const unsigned char *p = data;
-    for (size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 1099511628211ull;
-    return h;
-}
-
-static uint64_t state_checksum(const StateHeader *hd, const fmi2Byte *payload, size_t n) {
-    StateHeader copy = *hd;
-    copy.checksum = 0;
-    return fnv1a(fnv1a(14695981039346656037ull, &copy, sizeof copy), payload, n);
-}
 
 EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *size) {
     GUARD("fmi2SerializedFMUstateSize", IN_ANY_BUT_FATAL)
@@ -897,27 +823,9 @@ EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[
     if (s == NULL) return refuse(w, fn, "FMUstate is NULL");
     if (bytes == NULL && size > 0) return refuse(w, fn, "serializedState is NULL");
     StateHeader hd;
-    if (size < sizeof hd)
-        return refuse(w, fn, "%zu bytes are not a cranefmu FMU state (at least %zu: header "
-                      "and payload); truncated?", size, sizeof hd);
-    memcpy(&hd, bytes, sizeof hd);
-    if (memcmp(hd.magic, STATE_MAGIC, 8) != 0)
-        return refuse(w, fn, "the bytes are not a serialized cranefmu FMU state (no '%s' "
-                      "magic at the start)", STATE_MAGIC);
-    if (hd.format != STATE_FORMAT || hd.header_size != sizeof hd)
-        return refuse(w, fn, "state format version %u (header %u bytes); this FMU reads "
-                      "version %u (%zu bytes): the state comes from another version of "
-                      "cranefmu", hd.format, hd.header_size, STATE_FORMAT, sizeof hd);
-    hd.guid[sizeof hd.guid - 1] = '\0';
-    if (strcmp(hd.guid, table.guid) != 0)
-        return refuse(w, fn, "the state belongs to the FMU with GUID '%s', this FMU's GUID is "
-                      "'%s': a state from another FMU or another build of this one",
-                      hd.guid, table.guid);
-    if (hd.payload_size != size - sizeof hd)
-        return refuse(w, fn, "%zu bytes, but the header announces %llu: truncated or "
-                      "padded state", size, (unsigned long long)(hd.payload_size + sizeof hd));
-    if (hd.checksum != state_checksum(&hd, bytes + sizeof hd, size - sizeof hd))
-        return refuse(w, fn, "checksum mismatch: the serialized state is corrupted");
+    char why[1024];
+    if (!state_header_ok(bytes, size, table.guid, &hd, why, sizeof why))
+        return refuse(w, fn, "%s", why);
     if (hd.state >= ST_FATAL)
         return refuse(w, fn, "the state records FMU state %u, which is not restorable",
                       hd.state);

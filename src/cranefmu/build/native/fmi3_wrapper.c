@@ -38,12 +38,15 @@
 #define _GNU_SOURCE
 #include <dlfcn.h>
 #include <pthread.h>
+#include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "fmi3Functions.h"
 #include "find_python.h"
+#include "guard_common.c"
 #ifdef CRANEFMU_HAVE_PYTHON_CHECK
 #include "cranefmu_python_check.h"
 #else
@@ -124,17 +127,48 @@ static void load_inner(void) {
     inner_lib = lib;
 }
 
-/* --- instances and logging ------------------------------------------------------------ */
+/* --- instances, state machine and logging --------------------------------------------
+ * The co-simulation state machine of FMI 3.0 (section 4.2, without event mode), checked
+ * here before pythonfmu3 sees a call. A refused call changes nothing and returns fmi3Error
+ * with one message "<function>: <why>". A model failure in fmi3DoStep leaves the instance in
+ * "StepMode after a failed step" (no further doStep: terminate, reset, restore a state or
+ * free), one in initialisation or terminate in "error" (reset, restore or free); only a
+ * failed fmi3Reset is fatal. Error messages always reach the host's logger; others follow
+ * loggingOn and fmi3SetDebugLogging's categories. */
+enum { S3_INSTANTIATED, S3_INIT, S3_STEP, S3_STEP_FAILED, S3_TERMINATED, S3_ERROR, S3_FATAL,
+       S3_COUNT };
+static const char *const state3_names[S3_COUNT] = {
+    "Instantiated", "InitializationMode", "StepMode", "StepMode after a failed step",
+    "Terminated", "error", "fatal"};
+#define S(x) (1u << (x))
+#define IN_ANY (S(S3_INSTANTIATED) | S(S3_INIT) | S(S3_STEP) | S(S3_STEP_FAILED) |            \
+                S(S3_TERMINATED) | S(S3_ERROR))
+#define IN_GET (S(S3_INIT) | S(S3_STEP) | S(S3_STEP_FAILED) | S(S3_TERMINATED) | S(S3_ERROR))
+#define IN_SET (S(S3_INSTANTIATED) | S(S3_INIT) | S(S3_STEP) | S(S3_STEP_FAILED))
+
 typedef struct {
     fmi3Instance inner;
     fmi3InstanceEnvironment env;
     fmi3LogMessageCallback log;
     size_t n_categories; /* 0: every category */
     char **categories;
+    char *token;         /* instantiationToken: the GUID in serialized states */
+    int state, logging_on;
+    int call_errors;     /* error messages passed to the host during the current call */
+    double time, t_stop;
+    int stop_defined;
 } Wrapper;
+
+static int is_finite(double x) { return (x - x) == 0.0; }
+static double dabs(double x) { return x < 0 ? -x : x; }
 
 static fmi3Status map_status(fmi3Status s) {
     return (s == fmi3Discard || s == fmi3Fatal) ? fmi3Error : s;
+}
+
+/* The instance behind a pointer a host passes, NULL unless it is a live one of ours. */
+static Wrapper *live3(fmi3Instance instance) {
+    return live_has(&live_instances, instance) ? (Wrapper *)instance : NULL;
 }
 
 static void free_categories(Wrapper *w) {
@@ -144,14 +178,42 @@ static void free_categories(Wrapper *w) {
     w->n_categories = 0;
 }
 
+/* Passes a message on: errors always (one per call: later ones of the same failure are
+ * pythonfmu3's repetitions), others only with logging on and in a chosen category. */
 static void emit(Wrapper *w, fmi3Status status, const char *category, const char *message) {
     if (w == NULL || w->log == NULL) return;
-    if (w->n_categories > 0) {
-        size_t i = 0;
-        while (i < w->n_categories && strcmp(w->categories[i], category) != 0) ++i;
-        if (i == w->n_categories) return;
+    if (status >= fmi3Error) {
+        if (w->call_errors++ > 0) return;
+    } else {
+        if (!w->logging_on) return;
+        if (w->n_categories > 0) {
+            size_t i = 0;
+            while (i < w->n_categories && strcmp(w->categories[i], category) != 0 &&
+                   strcmp(w->categories[i], "logAll") != 0)
+                ++i;
+            if (i == w->n_categories) return;
+        }
     }
     w->log(w->env, status, category, message ? message : "");
+}
+
+/* The text of a Python exception as pythonfmu3 logs it, without the exception machinery:
+ * the last line of a traceback, without a leading "SomeError: " class name. */
+static const char *exception_text(const char *m) {
+    if (m == NULL) return "";
+    const char *last = m;
+    for (const char *p = m; *p; ++p)
+        if (*p == '\n' && p[1] != '\0') last = p + 1;
+    const char *colon = strstr(last, ": ");
+    if (colon != NULL && colon > last) {
+        const char *q = last;
+        while (q < colon && ((*q >= 'A' && *q <= 'Z') || (*q >= 'a' && *q <= 'z') ||
+                             (*q >= '0' && *q <= '9') || *q == '_' || *q == '.'))
+            ++q;
+        if (q == colon && strstr(last, "Error") != NULL && strstr(last, "Error") < colon)
+            return colon + 2;
+    }
+    return last;
 }
 
 static void own_logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category,
@@ -160,25 +222,71 @@ static void own_logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3Strin
     /* pythonfmu3 logs exceptions with an empty category; name the one a host filters on. */
     if (category == NULL || category[0] == '\0')
         category = mapped == fmi3Error ? "logStatusError" : "logAll";
-    emit((Wrapper *)env, mapped, category, message);
+    emit((Wrapper *)env, mapped, category,
+         mapped >= fmi3Error ? exception_text(message) : message);
 }
 
-static fmi3Status unsupported(fmi3Instance instance, const char *function) {
-    char msg[256];
-    snprintf(msg, sizeof msg, "cranefmu: %s is not supported by this FMU (co-simulation "
-             "without event mode, clocks, derivatives or configuration mode)", function);
-    emit((Wrapper *)instance, fmi3Error, "logStatusError", msg);
+/* Refuses a call: one message "<fn>: <text>" with status error; returns fmi3Error. */
+__attribute__((format(printf, 3, 4)))
+static fmi3Status refuse(Wrapper *w, const char *fn, const char *fmt, ...) {
+    char text[2048];
+    int k = snprintf(text, sizeof text, "%s: ", fn);
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(text + k, sizeof text - (size_t)k, fmt, ap);
+    va_end(ap);
+    emit(w, fmi3Error, "logStatusError", text);
     return fmi3Error;
+}
+
+/* Whether fn may be called in w's state; fmi3OK or the refusal's status (one message). */
+static fmi3Status check_state(Wrapper *w, const char *fn, unsigned allowed) {
+    w->call_errors = 0;
+    if (w->state == S3_FATAL) {
+        char text[512];
+        snprintf(text, sizeof text, "%s: not allowed after fmi3Fatal; the instance is "
+                 "unusable, only fmi3FreeInstance may be called", fn);
+        emit(w, fmi3Fatal, "logStatusFatal", text);
+        return fmi3Fatal;
+    }
+    if (allowed & S(w->state)) return fmi3OK;
+    char states[256] = "";
+    for (int s = 0; s < S3_COUNT; ++s)
+        if (allowed & S(s)) {
+            size_t n = strlen(states);
+            snprintf(states + n, sizeof states - n, "%s%s", n ? ", " : "", state3_names[s]);
+        }
+    return refuse(w, fn, "not allowed in state %s; allowed in: %s", state3_names[w->state],
+                  allowed ? states : "no state of this FMU");
+}
+
+/* Result of a forwarded call: a model refusal (or an error message) is fmi3Error. */
+static fmi3Status forwarded(Wrapper *w, fmi3Status inner) {
+    fmi3Status s = map_status(inner);
+    if (s < fmi3Error && w->call_errors > 0) s = fmi3Error;
+    return s;
+}
+
+#define GUARD(fn, allowed)                                                                   \
+    Wrapper *w = live3(instance);                                                            \
+    if (w == NULL) return fmi3Error;                                                         \
+    {                                                                                        \
+        fmi3Status chk_ = check_state(w, fn, allowed);                                       \
+        if (chk_ != fmi3OK) return chk_;                                                     \
+    }
+
+static fmi3Status unsupported(fmi3Instance instance, const char *function) {
+    GUARD(function, IN_ANY)
+    return refuse(w, function, "not supported by this FMU (co-simulation without event "
+                  "mode, clocks, derivatives or configuration mode)");
 }
 
 static fmi3Status no_such_variables(fmi3Instance instance, const char *function,
                                     const char *type, size_t n) {
+    GUARD(function, IN_ANY)
     if (n == 0) return fmi3OK;
-    char msg[256];
-    snprintf(msg, sizeof msg, "cranefmu: %s: this FMU has no %s variables (it has Float64 "
-             "and String variables only)", function, type);
-    emit((Wrapper *)instance, fmi3Error, "logStatusError", msg);
-    return fmi3Error;
+    return refuse(w, function, "this FMU has no %s variables (it has Float64 and String "
+                  "variables only)", type);
 }
 
 EXPORT const char *fmi3GetVersion(void) { return fmi3Version; }
@@ -201,17 +309,25 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(
     if (w == NULL) return NULL;
     w->env = instanceEnvironment;
     w->log = logMessage;
+    w->logging_on = loggingOn != 0;
+    w->state = S3_INSTANTIATED;
+    w->token = strdup(instantiationToken ? instantiationToken : "");
     /* Event mode and intermediate updates are not offered (hasEventMode="false"). */
     (void)eventModeUsed;
     (void)intermediateUpdate;
     w->inner = p_fmi3InstantiateCoSimulation(
-        instanceName, instantiationToken, resourcePath, visible, loggingOn, fmi3False,
+        instanceName, instantiationToken, resourcePath, visible, fmi3True, fmi3False,
         earlyReturnAllowed, requiredIntermediateVariables, nRequiredIntermediateVariables, w,
         own_logger, NULL);
-    if (w->inner == NULL) {
+    if (w->inner == NULL || w->token == NULL) {
+        if (w->inner != NULL) p_fmi3FreeInstance(w->inner);
+        free(w->token);
         free(w);
         return NULL;
     }
+    /* The inner library logs everything; emit decides what the host sees. */
+    (void)p_fmi3SetDebugLogging(w->inner, fmi3True, 0, NULL);
+    live_add(&live_instances, w);
     if (loggingOn && logMessage != NULL && python_info[0] != '\0')
         logMessage(instanceEnvironment, fmi3OK, "logAll", python_info);
     return w;
@@ -243,25 +359,30 @@ EXPORT fmi3Instance fmi3InstantiateScheduledExecution(
 }
 
 EXPORT void fmi3FreeInstance(fmi3Instance instance) {
-    Wrapper *w = (Wrapper *)instance;
+    Wrapper *w = live3(instance);
     if (w == NULL) return;
+    live_remove(&live_instances, w);
     p_fmi3FreeInstance(w->inner);
     free_categories(w);
+    free(w->token);
     free(w);
 }
 
 EXPORT fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn,
                                       size_t nCategories, const fmi3String categories[]) {
-    Wrapper *w = (Wrapper *)instance;
-    if (w == NULL) return fmi3Error;
+    GUARD("fmi3SetDebugLogging", IN_ANY)
+    if (nCategories > 0 && categories == NULL)
+        return refuse(w, "fmi3SetDebugLogging", "categories is NULL with nCategories = %zu",
+                      nCategories);
     free_categories(w);
-    if (nCategories > 0 && categories != NULL) {
+    if (nCategories > 0) {
         w->categories = calloc(nCategories, sizeof *w->categories);
-        if (w->categories == NULL) return fmi3Error;
+        if (w->categories == NULL) return refuse(w, "fmi3SetDebugLogging", "out of memory");
         for (size_t i = 0; i < nCategories; ++i)
             w->categories[w->n_categories++] = strdup(categories[i] ? categories[i] : "");
     }
-    return map_status(p_fmi3SetDebugLogging(w->inner, loggingOn, 0, NULL));
+    w->logging_on = loggingOn != 0;
+    return fmi3OK;
 }
 
 EXPORT fmi3Status fmi3EnterInitializationMode(fmi3Instance instance,
@@ -269,13 +390,60 @@ EXPORT fmi3Status fmi3EnterInitializationMode(fmi3Instance instance,
                                               fmi3Float64 tolerance, fmi3Float64 startTime,
                                               fmi3Boolean stopTimeDefined,
                                               fmi3Float64 stopTime) {
-    Wrapper *w = (Wrapper *)instance;
-    if (w == NULL) return fmi3Error;
+    static const char fn[] = "fmi3EnterInitializationMode";
+    GUARD(fn, S(S3_INSTANTIATED))
+    if (toleranceDefined && !(is_finite(tolerance) && tolerance > 0))
+        return refuse(w, fn, "tolerance = %.17g must be finite and > 0 (toleranceDefined)",
+                      tolerance);
+    if (!is_finite(startTime) || startTime < 0)
+        return refuse(w, fn, "startTime = %.17g s must be finite and >= 0", startTime);
+    if (stopTimeDefined && !(is_finite(stopTime) && stopTime >= startTime))
+        return refuse(w, fn, "stopTime = %.17g s must be finite and >= startTime = %.17g s",
+                      stopTime, startTime);
     const fmi3ValueReference vr = CRANEFMU_START_TIME_VR;
-    fmi3Status s = map_status(p_fmi3SetFloat64(w->inner, &vr, 1, &startTime, 1));
-    if (s > fmi3Warning) return s;
-    return map_status(p_fmi3EnterInitializationMode(w->inner, toleranceDefined, tolerance,
-                                                    startTime, stopTimeDefined, stopTime));
+    fmi3Status s = forwarded(w, p_fmi3SetFloat64(w->inner, &vr, 1, &startTime, 1));
+    if (s <= fmi3Warning)
+        s = forwarded(w, p_fmi3EnterInitializationMode(w->inner, toleranceDefined, tolerance,
+                                                       startTime, stopTimeDefined, stopTime));
+    w->state = s <= fmi3Warning ? S3_INIT : S3_ERROR;
+    w->time = startTime;
+    w->stop_defined = stopTimeDefined != 0;
+    w->t_stop = stopTime;
+    return s;
+}
+
+EXPORT fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
+    GUARD("fmi3ExitInitializationMode", S(S3_INIT))
+    fmi3Status s = forwarded(w, p_fmi3ExitInitializationMode(w->inner));
+    w->state = s <= fmi3Warning ? S3_STEP : S3_ERROR;
+    return s;
+}
+
+EXPORT fmi3Status fmi3EnterStepMode(fmi3Instance instance) {
+    GUARD("fmi3EnterStepMode", 0)
+    return fmi3Error; /* unreachable: no event mode, exitInitializationMode enters StepMode */
+}
+
+EXPORT fmi3Status fmi3Terminate(fmi3Instance instance) {
+    GUARD("fmi3Terminate", S(S3_STEP) | S(S3_STEP_FAILED))
+    fmi3Status s = forwarded(w, p_fmi3Terminate(w->inner));
+    w->state = s <= fmi3Warning ? S3_TERMINATED : S3_ERROR;
+    return s;
+}
+
+EXPORT fmi3Status fmi3Reset(fmi3Instance instance) {
+    GUARD("fmi3Reset", IN_ANY)
+    fmi3Status s = forwarded(w, p_fmi3Reset(w->inner));
+    if (s <= fmi3Warning) {
+        w->state = S3_INSTANTIATED;
+        w->time = w->t_stop = 0.0;
+        w->stop_defined = 0;
+        return s;
+    }
+    w->state = S3_FATAL;
+    emit(w, fmi3Fatal, "logStatusFatal",
+         "fmi3Reset: the model could not be re-created; only fmi3FreeInstance remains");
+    return fmi3Fatal;
 }
 
 EXPORT fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint,
@@ -283,74 +451,211 @@ EXPORT fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunica
                              fmi3Boolean noSetFMUStatePriorToCurrentPoint,
                              fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminateSimulation,
                              fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
-    Wrapper *w = (Wrapper *)instance;
-    if (w == NULL || eventHandlingNeeded == NULL || terminateSimulation == NULL ||
-        earlyReturn == NULL || lastSuccessfulTime == NULL)
-        return fmi3Error;
+    static const char fn[] = "fmi3DoStep";
+    GUARD(fn, S(S3_STEP))
+    const double t = currentCommunicationPoint, h = communicationStepSize;
+    if (eventHandlingNeeded == NULL || terminateSimulation == NULL || earlyReturn == NULL ||
+        lastSuccessfulTime == NULL)
+        return refuse(w, fn, "eventHandlingNeeded, terminateSimulation, earlyReturn and "
+                      "lastSuccessfulTime must not be NULL");
     *eventHandlingNeeded = fmi3False;
     *terminateSimulation = fmi3False;
     *earlyReturn = fmi3False;
-    *lastSuccessfulTime = currentCommunicationPoint;
-    return map_status(p_fmi3DoStep(w->inner, currentCommunicationPoint, communicationStepSize,
-                                   noSetFMUStatePriorToCurrentPoint, eventHandlingNeeded,
-                                   terminateSimulation, earlyReturn, lastSuccessfulTime));
-}
-
-EXPORT fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
-    Wrapper *w = (Wrapper *)instance;
-    if (w == NULL || FMUState == NULL) return fmi3Error;
-    if (*FMUState != NULL) { /* a state handed back for reuse: free it, take a new one */
-        p_fmi3FreeFMUState(w->inner, FMUState);
-        *FMUState = NULL;
-    }
-    return map_status(p_fmi3GetFMUState(w->inner, FMUState));
-}
-
-EXPORT fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
-    Wrapper *w = (Wrapper *)instance;
-    if (w == NULL) return fmi3Error;
-    if (FMUState == NULL || *FMUState == NULL) return fmi3OK;
-    fmi3Status s = map_status(p_fmi3FreeFMUState(w->inner, FMUState));
-    *FMUState = NULL;
+    *lastSuccessfulTime = w->time;
+    if (!is_finite(t) || t < 0)
+        return refuse(w, fn, "currentCommunicationPoint = %.17g s must be finite and >= 0", t);
+    if (!is_finite(h) || !(h > 0))
+        return refuse(w, fn, "communicationStepSize = %.17g s: the communication step size "
+                      "must be finite and > 0", h);
+    /* The master's t = t0 + k h and the FMU's sum of steps differ by rounding only. */
+    double tol = 1e-9 * (dabs(w->time) > 1.0 ? dabs(w->time) : 1.0) + 1e-6 * h;
+    if (dabs(t - w->time) > tol)
+        return refuse(w, fn, "currentCommunicationPoint = %.17g s, but the FMU is at t = "
+                      "%.17g s (the last step ended there); restore an FMU state to go back",
+                      t, w->time);
+    if (w->stop_defined && t + h > w->t_stop + tol)
+        return refuse(w, fn, "the step from t = %.17g s by %.17g s ends after stopTime = "
+                      "%.17g s set in fmi3EnterInitializationMode", t, h, w->t_stop);
+    fmi3Status s = forwarded(w, p_fmi3DoStep(w->inner, t, h, noSetFMUStatePriorToCurrentPoint,
+                                             eventHandlingNeeded, terminateSimulation,
+                                             earlyReturn, lastSuccessfulTime));
+    if (s <= fmi3Warning) w->time = t + h;
+    else w->state = S3_STEP_FAILED;
+    *lastSuccessfulTime = w->time;
     return s;
 }
 
-/* Forwarders: fmi3Status name(fmi3Instance instance, PARAMS) -> inner(w->inner, ARGS). */
-#define FORWARD(name, PARAMS, ARGS)                                                          \
-    EXPORT fmi3Status name(fmi3Instance instance, PARAMS) {                                  \
-        Wrapper *w = (Wrapper *)instance;                                                    \
-        if (w == NULL) return fmi3Error;                                                     \
-        return map_status(p_##name(w->inner, ARGS));                                         \
+/* --- variables ---------------------------------------------------------------------------- */
+#define GETSET(T, allowed)                                                                   \
+    EXPORT fmi3Status fmi3Get##T(fmi3Instance instance, const fmi3ValueReference vr[],        \
+                                 size_t nvr, fmi3##T v[], size_t n) {                        \
+        GUARD("fmi3Get" #T, IN_GET)                                                          \
+        if (nvr == 0) return fmi3OK;                                                         \
+        if (vr == NULL || v == NULL)                                                         \
+            return refuse(w, "fmi3Get" #T, "valueReferences or values is NULL with "        \
+                          "nValueReferences = %zu", nvr);                                    \
+        return forwarded(w, p_fmi3Get##T(w->inner, vr, nvr, v, n));                          \
+    }                                                                                        \
+    EXPORT fmi3Status fmi3Set##T(fmi3Instance instance, const fmi3ValueReference vr[],        \
+                                 size_t nvr, const fmi3##T v[], size_t n) {                  \
+        GUARD("fmi3Set" #T, IN_SET)                                                          \
+        if (nvr == 0) return fmi3OK;                                                         \
+        if (vr == NULL || v == NULL)                                                         \
+            return refuse(w, "fmi3Set" #T, "valueReferences or values is NULL with "        \
+                          "nValueReferences = %zu", nvr);                                    \
+        return forwarded(w, p_fmi3Set##T(w->inner, vr, nvr, v, n));                          \
     }
-#define FORWARD0(name)                                                                       \
-    EXPORT fmi3Status name(fmi3Instance instance) {                                          \
-        Wrapper *w = (Wrapper *)instance;                                                    \
-        if (w == NULL) return fmi3Error;                                                     \
-        return map_status(p_##name(w->inner));                                               \
-    }
-#define P(...) __VA_ARGS__
-#define GETSET(T)                                                                            \
-    FORWARD(fmi3Get##T, P(const fmi3ValueReference vr[], size_t nvr, fmi3##T v[], size_t n), \
-            P(vr, nvr, v, n))                                                                \
-    FORWARD(fmi3Set##T,                                                                      \
-            P(const fmi3ValueReference vr[], size_t nvr, const fmi3##T v[], size_t n),       \
-            P(vr, nvr, v, n))
+GETSET(Float64, 0)
+GETSET(Int32, 0)
+GETSET(Int64, 0)
+GETSET(UInt64, 0)
+GETSET(Boolean, 0)
+GETSET(String, 0)
 
-FORWARD0(fmi3ExitInitializationMode)
-FORWARD0(fmi3EnterStepMode)
-FORWARD0(fmi3Terminate)
-FORWARD0(fmi3Reset)
-GETSET(Float64)
-GETSET(Int32)
-GETSET(Int64)
-GETSET(UInt64)
-GETSET(Boolean)
-GETSET(String)
-FORWARD(fmi3SetFMUState, P(fmi3FMUState s), P(s))
-FORWARD(fmi3SerializedFMUStateSize, P(fmi3FMUState s, size_t *size), P(s, size))
-FORWARD(fmi3SerializeFMUState, P(fmi3FMUState s, fmi3Byte b[], size_t size), P(s, b, size))
-FORWARD(fmi3DeserializeFMUState, P(const fmi3Byte b[], size_t size, fmi3FMUState *s),
-        P(b, size, s))
+/* --- FMU state ------------------------------------------------------------------------- */
+/* An FMU state as the host sees it: pythonfmu3's state plus the wrapper's own. */
+typedef struct {
+    fmi3FMUState inner;
+    int state, stop_defined;
+    double time, t_stop;
+} StateBox;
+
+static void free_box(Wrapper *w, StateBox *b) {
+    live_remove(&live_states, b);
+    if (b->inner != NULL) p_fmi3FreeFMUState(w->inner, &b->inner);
+    free(b);
+}
+
+static fmi3Status check_box(Wrapper *w, const char *fn, fmi3FMUState s) {
+    if (s == NULL) return refuse(w, fn, "FMUState is NULL");
+    if (!live_has(&live_states, s))
+        return refuse(w, fn, "FMUState %p is not a live state of this FMU (freed already, or "
+                      "from another FMU)", s);
+    return fmi3OK;
+}
+
+EXPORT fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
+    static const char fn[] = "fmi3GetFMUState";
+    GUARD(fn, IN_ANY)
+    if (FMUState == NULL) return refuse(w, fn, "FMUState is NULL");
+    StateBox *b = calloc(1, sizeof *b);
+    if (b == NULL) return refuse(w, fn, "out of memory");
+    fmi3Status s = forwarded(w, p_fmi3GetFMUState(w->inner, &b->inner));
+    if (s > fmi3Warning) {
+        free(b);
+        return s;
+    }
+    b->state = w->state, b->stop_defined = w->stop_defined;
+    b->time = w->time, b->t_stop = w->t_stop;
+    /* FMI: a non-NULL *FMUState is a previous state to overwrite. */
+    if (live_has(&live_states, *FMUState)) free_box(w, (StateBox *)*FMUState);
+    live_add(&live_states, b);
+    *FMUState = b;
+    return s;
+}
+
+EXPORT fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
+    GUARD("fmi3SetFMUState", IN_ANY)
+    fmi3Status chk = check_box(w, "fmi3SetFMUState", FMUState);
+    if (chk != fmi3OK) return chk;
+    StateBox *b = (StateBox *)FMUState;
+    fmi3Status s = forwarded(w, p_fmi3SetFMUState(w->inner, b->inner));
+    if (s > fmi3Warning) {
+        w->state = S3_ERROR;
+        return s;
+    }
+    w->state = b->state, w->stop_defined = b->stop_defined;
+    w->time = b->time, w->t_stop = b->t_stop;
+    return s;
+}
+
+EXPORT fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
+    GUARD("fmi3FreeFMUState", IN_ANY)
+    if (FMUState == NULL) return refuse(w, "fmi3FreeFMUState", "FMUState is NULL");
+    if (*FMUState == NULL) return fmi3OK; /* FMI: nothing to free */
+    fmi3Status chk = check_box(w, "fmi3FreeFMUState", *FMUState);
+    if (chk != fmi3OK) return chk;
+    free_box(w, (StateBox *)*FMUState);
+    *FMUState = NULL;
+    return fmi3OK;
+}
+
+EXPORT fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState,
+                                             size_t *size) {
+    static const char fn[] = "fmi3SerializedFMUStateSize";
+    GUARD(fn, IN_ANY)
+    fmi3Status chk = check_box(w, fn, FMUState);
+    if (chk != fmi3OK) return chk;
+    if (size == NULL) return refuse(w, fn, "size is NULL");
+    size_t n = 0;
+    fmi3Status s = forwarded(w, p_fmi3SerializedFMUStateSize(
+                                    w->inner, ((StateBox *)FMUState)->inner, &n));
+    if (s <= fmi3Warning) *size = sizeof(StateHeader) + n;
+    return s;
+}
+
+EXPORT fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState,
+                                        fmi3Byte bytes[], size_t size) {
+    static const char fn[] = "fmi3SerializeFMUState";
+    GUARD(fn, IN_ANY)
+    fmi3Status chk = check_box(w, fn, FMUState);
+    if (chk != fmi3OK) return chk;
+    if (bytes == NULL) return refuse(w, fn, "serializedState is NULL");
+    StateBox *b = (StateBox *)FMUState;
+    size_t n = 0;
+    fmi3Status s = forwarded(w, p_fmi3SerializedFMUStateSize(w->inner, b->inner, &n));
+    if (s > fmi3Warning) return s;
+    if (size != sizeof(StateHeader) + n)
+        return refuse(w, fn, "size = %zu bytes, but this state needs %zu (from "
+                      "fmi3SerializedFMUStateSize)", size, sizeof(StateHeader) + n);
+    s = forwarded(w, p_fmi3SerializeFMUState(w->inner, b->inner,
+                                             bytes + sizeof(StateHeader), n));
+    if (s > fmi3Warning) return s;
+    StateHeader hd;
+    memset(&hd, 0, sizeof hd);
+    memcpy(hd.magic, STATE_MAGIC, 8);
+    hd.format = STATE_FORMAT;
+    hd.header_size = sizeof hd;
+    snprintf(hd.guid, sizeof hd.guid, "%s", w->token);
+    hd.state = (uint32_t)b->state;
+    hd.stop_defined = (uint32_t)b->stop_defined;
+    hd.t_stop = b->t_stop;
+    hd.time = b->time;
+    hd.payload_size = n;
+    hd.checksum = state_checksum(&hd, bytes + sizeof hd, n);
+    memcpy(bytes, &hd, sizeof hd);
+    return s;
+}
+
+EXPORT fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte bytes[],
+                                          size_t size, fmi3FMUState *FMUState) {
+    static const char fn[] = "fmi3DeserializeFMUState";
+    GUARD(fn, IN_ANY)
+    if (FMUState == NULL) return refuse(w, fn, "FMUState is NULL");
+    if (bytes == NULL && size > 0) return refuse(w, fn, "serializedState is NULL");
+    StateHeader hd;
+    char why[1024];
+    char guid[sizeof hd.guid];
+    snprintf(guid, sizeof guid, "%s", w->token); /* as written: truncated to the field */
+    if (!state_header_ok(bytes, size, guid, &hd, why, sizeof why))
+        return refuse(w, fn, "%s", why);
+    if (hd.state >= S3_FATAL)
+        return refuse(w, fn, "the state records FMU state %u, which is not restorable",
+                      hd.state);
+    StateBox *b = calloc(1, sizeof *b);
+    if (b == NULL) return refuse(w, fn, "out of memory");
+    fmi3Status s = forwarded(w, p_fmi3DeserializeFMUState(w->inner, bytes + sizeof hd,
+                                                          size - sizeof hd, &b->inner));
+    if (s > fmi3Warning) {
+        free(b);
+        return s;
+    }
+    b->state = (int)hd.state, b->stop_defined = (int)hd.stop_defined;
+    b->time = hd.time, b->t_stop = hd.t_stop;
+    live_add(&live_states, b);
+    *FMUState = b;
+    return s;
+}
 
 /* --- answered here: not offered by this FMU (see 4. above) ---------------------------- */
 EXPORT fmi3Status fmi3GetFloat32(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Float32 values[], size_t nValues) {
