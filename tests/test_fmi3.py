@@ -371,3 +371,72 @@ def test_fmi3_fmu_runs_where_pythonfmu_cannot_be_imported(fmu3_paths) -> None:
                          timeout=120, check=False)
     assert res.returncode == 0, res.stderr
     assert float(res.stdout.split()[-1]) == pytest.approx(10.0 * (1 - math.exp(-0.05 / 0.01)))
+
+
+# -- a demanding host: the worst cases, without Python in the host ---------------------------
+
+@needs_cc
+def test_spoilt_states_three_times_each_are_refused_before_decoding(host3, fmus3) -> None:
+    """Truncated, bit-flipped and foreign (another token in the header) serialized states:
+    fmi3Error with the header check's reason, no state created, the instance goes on."""
+    d = fmus3["Drive"]
+    bad = [f"bad {how}" for how in ("truncated", "flipped", "foreign") for _ in range(3)]
+    res = d.run(host3, "set F_ref 50", "init 0", "step 2 0.01", "save", *bad, "step 2 0.01",
+                "get F", "end")
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert re.findall(r"^status bad (\d) (\w+)", res.stdout, re.M) == [("3", "null")] * 9
+    msgs = [m for _, _, m in logs(res.stdout)]
+    assert len(msgs) == 9, msgs  # one message per failure
+    for text, k in (("truncated or padded state", 3), ("checksum mismatch", 3),
+                    ("a state from another FMU", 3)):
+        assert sum(text in m for m in msgs) == k, msgs
+    assert d.values(res.stdout)["F"] == [pytest.approx(50 * (1 - math.exp(-0.04 / 0.01)))]
+
+
+@needs_cc
+def test_bad_step_arguments_and_null_arrays_are_refused(host3, fmus3) -> None:
+    d = fmus3["Drive"]
+    res = d.run(host3, "init 0", "step 1 0.01", "stepat nan 0.01", "stepat 0.01 -1",
+                "stepat 0.01 inf", "stepat -1 0.01", "stepat 7 0.01", "nullset",
+                "step 1 0.01", "end")
+    assert res.returncode == 0, res.stdout + res.stderr
+    st = statuses(res.stdout)
+    assert [s for n, s in st if n == "doStepAt"] == [3] * 5
+    assert ("nullset", 3) in st and ("doStep", 0) in st and st[-1] == ("terminate", 0)
+    msgs = [m for _, _, m in logs(res.stdout)]
+    assert len(msgs) == 6, msgs
+    assert "currentCommunicationPoint = nan" in msgs[0]
+    assert "communicationStepSize = -1" in msgs[1] and "communicationStepSize = inf" in msgs[2]
+    assert "currentCommunicationPoint = -1" in msgs[3]
+    assert "the FMU is at t = 0.01" in msgs[4]
+    assert "NULL with nValueReferences = 1" in msgs[5]
+
+
+@needs_cc
+def test_errors_reach_the_logger_with_logging_off_and_the_state_machine_holds(host3,
+                                                                              fmus3) -> None:
+    """loggingOn = false: the refused initialisation still says why (once); afterwards the
+    instance is in the error state, which allows no step, set or terminate."""
+    d = fmus3["Drive"]
+    res = d.run(host3, "quiet", "set F_ref nan", "init 0", "step 1 0.01", "set F_ref 1",
+                "end")
+    assert res.returncode == 0, res.stdout + res.stderr
+    st = statuses(res.stdout)
+    assert ("exitInitializationMode", 3) in st
+    msgs = logs(res.stdout)
+    assert all(s == 3 and c == "logStatusError" for s, c, _ in msgs), msgs
+    init = [m for _, _, m in msgs if m.startswith("fmi3ExitInitializationMode")]
+    assert len(init) == 1 and "'F_ref' = nan" in init[0] and "Error(" not in init[0]
+    assert [m for _, _, m in msgs if m.startswith("fmi3DoStep: not allowed in state error")]
+    assert [m for _, _, m in msgs if m.startswith("fmi3Terminate: not allowed in state error")]
+
+
+@needs_cc
+def test_calls_before_initialisation_are_refused(host3, fmus3) -> None:
+    d = fmus3["Drive"]
+    res = d.run(host3, "step 1 0.01", "get F", "init 0", "step 1 0.01", "end")
+    assert res.returncode == 0, res.stdout + res.stderr
+    msgs = [m for _, _, m in logs(res.stdout)]
+    assert msgs[0].startswith("fmi3DoStep: not allowed in state Instantiated")
+    assert msgs[1].startswith("fmi3GetFloat64: not allowed in state Instantiated")
+    assert statuses(res.stdout)[-1] == ("terminate", 0)

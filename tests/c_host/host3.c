@@ -16,6 +16,14 @@
  *   debuglog <category>  fmi3SetDebugLogging(on, that one category)
  *   unsupported          Float32 get, Binary get, Clock get, UpdateDiscreteStates,
  *                        GetDirectionalDerivative, EnterConfigurationMode (statuses printed)
+ *   stepat <t> <h>       one fmi3DoStep(t, h) as given (NaN, inf, negative: "nan", "-1")
+ *   setint <vr> <value>  fmi3SetInt32 (the wrong type for a Float64)
+ *   nullset              fmi3SetFloat64 with NULL arrays and nValueReferences = 1
+ *   bad <how>            deserialise the saved state's bytes spoilt: "truncated" (last
+ *                        byte missing), "flipped" (one payload bit), "foreign" (another
+ *                        FMU's token in the header, checksum recomputed by nobody)
+ *   quiet                fmi3FreeInstance, then fmi3InstantiateCoSimulation with loggingOn
+ *                        = false (t = 0)
  *   reset                fmi3Reset (t = 0)
  *   end                  fmi3Terminate, then fmi3FreeInstance
  *   new                  fmi3FreeInstance, then a fresh fmi3InstantiateCoSimulation (t = 0)
@@ -66,6 +74,7 @@ int main(int argc, char **argv) {
     LOAD(fmi3ExitInitializationMode);
     LOAD(fmi3SetFloat64);
     LOAD(fmi3SetString);
+    LOAD(fmi3SetInt32);
     LOAD(fmi3GetFloat64);
     LOAD(fmi3GetFloat32);
     LOAD(fmi3GetBinary);
@@ -183,6 +192,41 @@ int main(int argc, char **argv) {
             printf("status getDirectionalDerivative %d\n",
                    (int)fmi3GetDirectionalDerivative(c, &vr, 1, &vr, 1, &dv, 1, &dz, 1));
             printf("status enterConfigurationMode %d\n", (int)fmi3EnterConfigurationMode(c));
+        } else if (strcmp(cmd, "stepat") == 0 && i + 2 < argc) {
+            double t1 = strtod(argv[++i], NULL), h = strtod(argv[++i], NULL), last = -1.0;
+            fmi3Boolean ev, term, early;
+            s = fmi3DoStep(c, t1, h, fmi3False, &ev, &term, &early, &last);
+            printf("status doStepAt %d\n", (int)s);
+        } else if (strcmp(cmd, "setint") == 0 && i + 2 < argc) {
+            fmi3ValueReference vr = (fmi3ValueReference)strtoul(argv[++i], NULL, 10);
+            fmi3Int32 v = (fmi3Int32)atoi(argv[++i]);
+            s = fmi3SetInt32(c, &vr, 1, &v, 1);
+            printf("status setInt32 %d\n", (int)s);
+        } else if (strcmp(cmd, "nullset") == 0) {
+            s = fmi3SetFloat64(c, NULL, 1, NULL, 1);
+            printf("status nullset %d\n", (int)s);
+        } else if (strcmp(cmd, "bad") == 0 && i + 1 < argc) {
+            const char *how = argv[++i];
+            size_t size = 0;
+            fmi3SerializedFMUStateSize(c, state, &size);
+            fmi3Byte *bytes = calloc(size ? size : 1, 1);
+            fmi3SerializeFMUState(c, state, bytes, size);
+            if (strcmp(how, "truncated") == 0 && size > 0) size -= 1;
+            if (strcmp(how, "flipped") == 0 && size > 0) bytes[size - 1] ^= 0x10;
+            if (strcmp(how, "foreign") == 0 && size > 20) bytes[20] ^= 0x01; /* in the token */
+            fmi3FMUState g = NULL;
+            s = fmi3DeserializeFMUState(c, bytes, size, &g);
+            free(bytes);
+            printf("status bad %d %s\n", (int)s, g == NULL ? "null" : "state");
+            if (g != NULL) fmi3FreeFMUState(c, &g);
+        } else if (strcmp(cmd, "quiet") == 0) {
+            if (state != NULL) fmi3FreeFMUState(c, &state);
+            fmi3FreeInstance(c);
+            c = fmi3InstantiateCoSimulation("host3", argv[3], argv[2], fmi3False, fmi3False,
+                                            fmi3False, fmi3False, NULL, 0, NULL, logger, NULL);
+            printf("instantiate %s\n", c ? "ok" : "null");
+            t = 0.0;
+            if (c == NULL) return 5;
         } else if (strcmp(cmd, "reset") == 0) {
             s = fmi3Reset(c);
             t = 0.0;
