@@ -218,8 +218,8 @@ def test_refusals_are_fmi3_error_with_the_message(host3, fmus3) -> None:
     assert all(s == 3 and c == "logStatusError" for s, c, _ in msgs), msgs
     step = [m for _, _, m in msgs if "F_ref" in m]
     assert step and "t = 0.03" in step[0] and "nan" in step[0]
-    assert [m for _, _, m in msgs if "'F_max' may not change after initialisation" in m]
-    assert [m for _, _, m in msgs if "independent variable 'time'" in m]
+    assert [m for _, _, m in msgs if "'F_max'" in m and "may not change after initialisation" in m]
+    assert [m for _, _, m in msgs if "'time'" in m and "independent variable" in m]
 
 
 @needs_cc
@@ -440,3 +440,22 @@ def test_calls_before_initialisation_are_refused(host3, fmus3) -> None:
     assert msgs[0].startswith("fmi3DoStep: not allowed in state Instantiated")
     assert msgs[1].startswith("fmi3GetFloat64: not allowed in state Instantiated")
     assert statuses(res.stdout)[-1] == ("terminate", 0)
+
+
+@needs_cc
+def test_set_on_outputs_wrong_type_and_unknown_references_are_refused(host3, fmus3) -> None:
+    """Checked against the variable table before pythonfmu3 (which accepted a set on an
+    output and answered the others with Python exception text)."""
+    d = fmus3["Drive"]
+    res = d.run(host3, "set F 1", "init 0", "set F 3", "setint F_ref 1", "set 9999 1",
+                "step 1 0.01", "get F", "end")
+    assert res.returncode == 0, res.stdout + res.stderr
+    st = statuses(res.stdout)
+    assert [s for n, s in st if n in ("setFloat64", "setInt32")] == [3, 3, 3, 3]
+    msgs = [m for _, _, m in logs(res.stdout)]
+    assert len(msgs) == 4, msgs
+    assert all("'F' (vr " in m and "it is an output" in m for m in msgs[:2])
+    assert "is a Float64, not a Int32; use fmi3SetFloat64" in msgs[2]
+    assert "unknown value reference 9999" in msgs[3]
+    assert not [m for m in msgs if "Error(" in m]
+    assert d.values(res.stdout)["F"] == [0.0]  # the refused sets changed nothing

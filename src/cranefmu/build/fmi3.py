@@ -41,6 +41,7 @@ from .bundle import USE_OWN_COPY, available_fmus, build_raw, package_tag, rewrit
 from .model_description import _fmt, place_units_and_experiment, set_unit_and_range
 from .native import NATIVE_COMMON, NativeSupport, native_support, wrapper_bytes
 from .units import Dimension, parse_unit
+from .vartable import variable_table3
 
 #: The pythonfmu3 release whose C binary and Python package the FMI 3.0 FMUs are built with.
 PYTHONFMU3_VERSION = "0.3.4"
@@ -227,7 +228,10 @@ def build_fmu3(name: str, out_dir: Path | str, native: bool | None = None) -> Pa
             if member.startswith("sources/"):
                 return []
             if member == "modelDescription.xml":
-                return [(member, patch_model_description3(data, cls, tag, wrapper is not None))]
+                md = patch_model_description3(data, cls, tag, wrapper is not None)
+                # The variable table the wrapper checks calls against (vartable.py).
+                return [(member, md), (f"binaries/{PLATFORM}/{name}.variables",
+                                       variable_table3(md).encode())]
             if wrapper is not None and member == binary:
                 return [(f"binaries/{PLATFORM}/{name}.pythonfmu3.so", data), (member, wrapper)]
             return [(member, data)]

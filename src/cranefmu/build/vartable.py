@@ -56,3 +56,36 @@ def variable_table(model_description: bytes) -> str:
         lines.append(f"var {sv.get('valueReference')} {kind} {causality} {variability} "
                      f"{initial} {name}")
     return "\n".join(lines) + "\n"
+
+
+#: FMI 3.0 variable elements the table can describe (the FMUs have Float64 and String).
+_TYPES3 = {"Float64": "R", "Int32": "I", "Boolean": "B", "String": "S"}
+
+
+def variable_table3(model_description: bytes) -> str:
+    """The table of an FMI 3.0 modelDescription.xml (``native/fmi3_wrapper.c`` reads it
+    from ``binaries/x86_64-linux/<modelIdentifier>.variables``); its ``guid`` line holds
+    the instantiationToken. FMI 3.0 has the same causality/variability defaults and
+    ``initial`` rules as FMI 2.0 for these variables.
+
+    Raises:
+        ValueError: A variable name with white space, or of a type the table has no letter
+            for (Float32, Int8 ... Binary, Clock).
+    """
+    root = ET.fromstring(model_description)
+    lines = ["cranefmu-variables 1", f"guid {root.get('instantiationToken')}"]
+    lines += [f"category {c.get('name')}" for c in root.iter("Category")]
+    mv = root.find("ModelVariables")
+    for var in [] if mv is None else list(mv):
+        name = var.get("name", "")
+        if not name or any(ch.isspace() for ch in name):
+            raise ValueError(f"variable name {name!r} is empty or contains white space")
+        if var.tag not in _TYPES3:
+            raise ValueError(f"variable {name!r} is a {var.tag}; the wrapper checks "
+                             f"{', '.join(_TYPES3)} only")
+        causality = var.get("causality", _DEFAULT_CAUSALITY)
+        variability = var.get("variability", _DEFAULT_VARIABILITY)
+        initial = _initial(causality, variability, var.get("initial"))
+        lines.append(f"var {var.get('valueReference')} {_TYPES3[var.tag]} {causality} "
+                     f"{variability} {initial} {name}")
+    return "\n".join(lines) + "\n"

@@ -305,6 +305,20 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(
             fprintf(stderr, "%s\n", load_error);
         return NULL;
     }
+    pthread_mutex_lock(&table_lock);
+    int have = load_table();
+    pthread_mutex_unlock(&table_lock);
+    char why[1024] = "";
+    if (!have)
+        snprintf(why, sizeof why, "fmi3InstantiateCoSimulation: %s", table.error);
+    else if (instantiationToken == NULL || strcmp(instantiationToken, table.guid) != 0)
+        snprintf(why, sizeof why, "fmi3InstantiateCoSimulation: instantiationToken '%s' does "
+                 "not match this FMU's '%s' (modelDescription.xml of another FMU or another "
+                 "version?)", instantiationToken ? instantiationToken : "(NULL)", table.guid);
+    if (why[0] != '\0') {
+        if (logMessage != NULL) logMessage(instanceEnvironment, fmi3Error, "logStatusError", why);
+        return NULL;
+    }
     Wrapper *w = calloc(1, sizeof *w);
     if (w == NULL) return NULL;
     w->env = instanceEnvironment;
@@ -486,7 +500,56 @@ EXPORT fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunica
 }
 
 /* --- variables ---------------------------------------------------------------------------- */
-#define GETSET(T, allowed)                                                                   \
+/* Checks value references against the variable table: known, of the type (R Float64,
+ * I Int32, B Boolean, S String; Int64/UInt64 have no variables), and for set: settable in
+ * the state (FMI 3.0 section 2.2.4 / 4.2: inputs, parameters before initialisation ends,
+ * tunable parameters afterwards; never outputs, locals, calculated parameters, constants,
+ * the independent variable). */
+static fmi3Status check_vrs(Wrapper *w, const char *fn, const fmi3ValueReference vr[],
+                            size_t nvr, const void *values, char type, const char *tname,
+                            int set) {
+    for (size_t i = 0; i < nvr; ++i) {
+        const Var *v = find_var(vr[i]);
+        char val[128] = "";
+        if (set && type == 'R') snprintf(val, sizeof val, " = %.17g", ((const double *)values)[i]);
+        if (set && type == 'I') snprintf(val, sizeof val, " = %d", ((const fmi3Int32 *)values)[i]);
+        if (v == NULL)
+            return refuse(w, fn, "unknown value reference %u%s (valueReferences[%zu]); this "
+                          "FMU has no such variable", vr[i], val, i);
+        if (v->type != type) {
+            const char *vt = v->type == 'R' ? "Float64" : v->type == 'I' ? "Int32" :
+                             v->type == 'B' ? "Boolean" : "String";
+            return refuse(w, fn, "variable '%s' (vr %u)%s is a %s, not a %s; use fmi3%s%s",
+                          v->name, v->vr, val, vt, tname, set ? "Set" : "Get", vt);
+        }
+        if (type == 'S' && set && ((const fmi3String *)values)[i] == NULL)
+            return refuse(w, fn, "variable '%s' (vr %u): values[%zu] is NULL", v->name, v->vr,
+                          i);
+        if (!set) continue;
+        const char *why = NULL;
+        int st = w->state;
+        int param = v->causality == C_PARAMETER || v->causality == C_STRUCTURAL_PARAMETER;
+        if (v->variability == V_CONSTANT)
+            why = "it is a constant";
+        else if (!param && v->causality != C_INPUT)
+            why = v->causality == C_OUTPUT ? "it is an output (computed by the FMU)" :
+                  v->causality == C_LOCAL ? "it is a local variable (computed by the FMU)" :
+                  v->causality == C_CALCULATED_PARAMETER ? "it is a calculated parameter" :
+                  "it is the independent variable";
+        else if ((st == S3_STEP || st == S3_STEP_FAILED) && param &&
+                 v->variability != V_TUNABLE)
+            why = "it is a fixed parameter, which may not change after initialisation "
+                  "(only before fmi3ExitInitializationMode)";
+        if (why != NULL)
+            return refuse(w, fn, "variable '%s' (vr %u)%s may not be set in state %s: %s "
+                          "(causality %s, variability %s)", v->name, v->vr, val,
+                          state3_names[st], why, causality_names[v->causality],
+                          variability_names[v->variability]);
+    }
+    return fmi3OK;
+}
+
+#define GETSET(T, L)                                                                         \
     EXPORT fmi3Status fmi3Get##T(fmi3Instance instance, const fmi3ValueReference vr[],        \
                                  size_t nvr, fmi3##T v[], size_t n) {                        \
         GUARD("fmi3Get" #T, IN_GET)                                                          \
@@ -494,6 +557,8 @@ EXPORT fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunica
         if (vr == NULL || v == NULL)                                                         \
             return refuse(w, "fmi3Get" #T, "valueReferences or values is NULL with "        \
                           "nValueReferences = %zu", nvr);                                    \
+        fmi3Status chk = check_vrs(w, "fmi3Get" #T, vr, nvr, v, L, #T, 0);                  \
+        if (chk != fmi3OK) return chk;                                                       \
         return forwarded(w, p_fmi3Get##T(w->inner, vr, nvr, v, n));                          \
     }                                                                                        \
     EXPORT fmi3Status fmi3Set##T(fmi3Instance instance, const fmi3ValueReference vr[],        \
@@ -503,14 +568,16 @@ EXPORT fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunica
         if (vr == NULL || v == NULL)                                                         \
             return refuse(w, "fmi3Set" #T, "valueReferences or values is NULL with "        \
                           "nValueReferences = %zu", nvr);                                    \
+        fmi3Status chk = check_vrs(w, "fmi3Set" #T, vr, nvr, v, L, #T, 1);                  \
+        if (chk != fmi3OK) return chk;                                                       \
         return forwarded(w, p_fmi3Set##T(w->inner, vr, nvr, v, n));                          \
     }
-GETSET(Float64, 0)
-GETSET(Int32, 0)
-GETSET(Int64, 0)
-GETSET(UInt64, 0)
-GETSET(Boolean, 0)
-GETSET(String, 0)
+GETSET(Float64, 'R')
+GETSET(Int32, 'I')
+GETSET(Int64, 'L') /* no variable has this type: every reference is refused */
+GETSET(UInt64, 'U')
+GETSET(Boolean, 'B')
+GETSET(String, 'S')
 
 /* --- FMU state ------------------------------------------------------------------------- */
 /* An FMU state as the host sees it: pythonfmu3's state plus the wrapper's own. */

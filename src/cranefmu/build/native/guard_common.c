@@ -6,8 +6,12 @@
  * FMU's GUID or instantiation token, the wrapper's state, payload length, FNV-1a checksum),
  * verified by state_header_ok before any payload byte is decoded.
  *
+ * The variable table (value reference, type, causality, variability, initial, name), the
+ * GUID (FMI 3.0: instantiationToken) and the log categories: <modelIdentifier>.variables next
+ * to the library, written by cranefmu.build.vartable.
+ *
  * Included (not linked) by both, before their own code; needs <pthread.h>, <stdint.h>,
- * <stdio.h>, <stdlib.h>, <string.h>.
+ * <stdio.h>, <stdlib.h>, <string.h>, <dlfcn.h> (with _GNU_SOURCE).
  */
 
 /* Live instances and FMU states: a pointer a host passes is used only if it is listed. */
@@ -127,3 +131,118 @@ static int state_header_ok(const void *bytes, size_t size, const char *guid, Sta
     }
     return 1;
 }
+
+enum { C_PARAMETER, C_CALCULATED_PARAMETER, C_INPUT, C_OUTPUT, C_LOCAL, C_INDEPENDENT,
+       C_STRUCTURAL_PARAMETER /* FMI 3.0 only */ };
+enum { V_CONSTANT, V_FIXED, V_TUNABLE, V_DISCRETE, V_CONTINUOUS };
+enum { I_NONE, I_EXACT, I_APPROX, I_CALCULATED };
+static const char *const causality_names[] = {"parameter", "calculatedParameter", "input",
+                                              "output", "local", "independent",
+                                              "structuralParameter"};
+static const char *const variability_names[] = {"constant", "fixed", "tunable", "discrete",
+                                                "continuous"};
+
+typedef struct {
+    unsigned vr;
+    char type; /* 'R', 'I', 'B', 'S' */
+    unsigned char causality, variability, initial;
+    char *name;
+} Var;
+
+typedef struct {
+    int loaded;
+    char guid[128];
+    Var *vars; /* sorted by value reference */
+    size_t n;
+    char **cats;
+    size_t ncats;
+    char error[1024];
+} Table;
+
+static Table table;
+static pthread_mutex_t table_lock = PTHREAD_MUTEX_INITIALIZER;
+
+static int lookup_index(const char *const *names, int n, const char *s) {
+    for (int i = 0; i < n; ++i)
+        if (strcmp(names[i], s) == 0) return i;
+    return -1;
+}
+
+static int cmp_var(const void *a, const void *b) {
+    unsigned x = ((const Var *)a)->vr, y = ((const Var *)b)->vr;
+    return x < y ? -1 : x > y;
+}
+
+/* Reads <this library without .so>.variables once per process (under table_lock). */
+static int load_table(void) {
+    if (table.loaded) return 1;
+    Dl_info info;
+    if (dladdr((void *)&load_table, &info) == 0 || info.dli_fname == NULL) {
+        snprintf(table.error, sizeof table.error, "cannot locate the wrapper library");
+        return 0;
+    }
+    /* Pinned: a host that dlcloses and dlopens the FMU per instance (fmpy's FMU2Slave
+     * does) keeps the table, the registries and the pool of parked instances (their
+     * memory would otherwise leak with every reload; pythonfmu's binary stays loaded
+     * anyway, its interpreter thread holds it). */
+    (void)dlopen(info.dli_fname, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE);
+    char path[4096];
+    size_t len = strlen(info.dli_fname);
+    if (len > 3 && strcmp(info.dli_fname + len - 3, ".so") == 0) len -= 3;
+    snprintf(path, sizeof path, "%.*s.variables", (int)len, info.dli_fname);
+    FILE *f = fopen(path, "r");
+    if (f == NULL) {
+        snprintf(table.error, sizeof table.error, "cannot read the variable table %s", path);
+        return 0;
+    }
+    char line[4096];
+    size_t cap = 0;
+    int ok = fgets(line, sizeof line, f) != NULL && strncmp(line, "cranefmu-variables 1", 20) == 0;
+    while (ok && fgets(line, sizeof line, f) != NULL) {
+        char a[64], b[64], c[64], d[64], name[2048];
+        unsigned vr;
+        if (sscanf(line, "guid %127s", table.guid) == 1) continue;
+        if (sscanf(line, "category %2047s", name) == 1) {
+            char **cats = realloc(table.cats, (table.ncats + 1) * sizeof *cats);
+            if (cats == NULL) { ok = 0; break; }
+            table.cats = cats;
+            table.cats[table.ncats++] = strdup(name);
+            continue;
+        }
+        if (sscanf(line, "var %u %63s %63s %63s %63s %2047s", &vr, a, b, c, d, name) != 6) {
+            ok = 0;
+            break;
+        }
+        int ca = lookup_index(causality_names, 7, b), va = lookup_index(variability_names, 5, c);
+        const char *const initials[] = {"-", "exact", "approx", "calculated"};
+        int in = lookup_index(initials, 4, d);
+        if (strchr("RIBS", a[0]) == NULL || ca < 0 || va < 0 || in < 0) { ok = 0; break; }
+        if (table.n == cap) {
+            cap = cap ? 2 * cap : 64;
+            Var *v = realloc(table.vars, cap * sizeof *v);
+            if (v == NULL) { ok = 0; break; }
+            table.vars = v;
+        }
+        table.vars[table.n++] = (Var){vr, a[0], (unsigned char)ca, (unsigned char)va,
+                                      (unsigned char)in, strdup(name)};
+    }
+    fclose(f);
+    if (!ok || table.guid[0] == '\0') {
+        snprintf(table.error, sizeof table.error, "the variable table %s is malformed", path);
+        return 0;
+    }
+    qsort(table.vars, table.n, sizeof *table.vars, cmp_var);
+    table.loaded = 1;
+    return 1;
+}
+
+static const Var *find_var(unsigned vr) {
+    size_t lo = 0, hi = table.n;
+    while (lo < hi) {
+        size_t mid = (lo + hi) / 2;
+        if (table.vars[mid].vr == vr) return &table.vars[mid];
+        if (table.vars[mid].vr < vr) lo = mid + 1; else hi = mid;
+    }
+    return NULL;
+}
+
