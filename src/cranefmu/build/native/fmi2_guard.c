@@ -46,8 +46,6 @@ static const char *const state_names[ST_COUNT] = {
 #define IN_GET (S(ST_INIT) | S(ST_STEP_COMPLETE) | S(ST_STEP_FAILED) | S(ST_TERMINATED) | S(ST_ERROR))
 #define IN_SET (S(ST_INSTANTIATED) | S(ST_INIT) | S(ST_STEP_COMPLETE))
 
-static int is_finite(double x) { return (x - x) == 0.0; }
-static double dabs(double x) { return x < 0 ? -x : x; }
 
 /* --- per-instance guard --------------------------------------------------------------- */
 struct Guard {
@@ -491,20 +489,10 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolea
     static const char fn[] = "fmi2DoStep";
     GUARD(fn, S(ST_STEP_COMPLETE))
     struct Guard *g = w->g;
-    if (!is_finite(t) || t < 0)
-        return refuse(w, fn, "currentCommunicationPoint = %.17g s must be finite and >= 0", t);
-    if (!is_finite(h) || !(h > 0))
-        return refuse(w, fn, "communicationStepSize = %.17g s: the communication step size "
-                      "must be finite and > 0", h);
-    /* The master's t = t0 + k h and the FMU's sum of steps differ by rounding only. */
-    double tol = 1e-9 * (dabs(g->time) > 1.0 ? dabs(g->time) : 1.0) + 1e-6 * h;
-    if (dabs(t - g->time) > tol)
-        return refuse(w, fn, "currentCommunicationPoint = %.17g s, but the FMU is at t = "
-                      "%.17g s (the last step ended there); restore an FMU state to go back",
-                      t, g->time);
-    if (g->stop_defined && t + h > g->t_stop + tol)
-        return refuse(w, fn, "the step from t = %.17g s by %.17g s ends after stopTime = "
-                      "%.17g s set in fmi2SetupExperiment", t, h, g->t_stop);
+    char why[1024];
+    if (!step_ok(t, h, g->time, g->stop_defined, g->t_stop, "fmi2SetupExperiment", why,
+                 sizeof why))
+        return refuse(w, fn, "%s", why);
     fmi2Status s = forwarded(w, ((dostep_t)p_fmi2DoStep)(w->inner, t, h, noSetPrior));
     g->last_step = s;
     if (s <= fmi2Warning) g->time = t + h;

@@ -159,8 +159,6 @@ typedef struct {
     int stop_defined;
 } Wrapper;
 
-static int is_finite(double x) { return (x - x) == 0.0; }
-static double dabs(double x) { return x < 0 ? -x : x; }
 
 static fmi3Status map_status(fmi3Status s) {
     return (s == fmi3Discard || s == fmi3Fatal) ? fmi3Error : s;
@@ -476,20 +474,10 @@ EXPORT fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunica
     *terminateSimulation = fmi3False;
     *earlyReturn = fmi3False;
     *lastSuccessfulTime = w->time;
-    if (!is_finite(t) || t < 0)
-        return refuse(w, fn, "currentCommunicationPoint = %.17g s must be finite and >= 0", t);
-    if (!is_finite(h) || !(h > 0))
-        return refuse(w, fn, "communicationStepSize = %.17g s: the communication step size "
-                      "must be finite and > 0", h);
-    /* The master's t = t0 + k h and the FMU's sum of steps differ by rounding only. */
-    double tol = 1e-9 * (dabs(w->time) > 1.0 ? dabs(w->time) : 1.0) + 1e-6 * h;
-    if (dabs(t - w->time) > tol)
-        return refuse(w, fn, "currentCommunicationPoint = %.17g s, but the FMU is at t = "
-                      "%.17g s (the last step ended there); restore an FMU state to go back",
-                      t, w->time);
-    if (w->stop_defined && t + h > w->t_stop + tol)
-        return refuse(w, fn, "the step from t = %.17g s by %.17g s ends after stopTime = "
-                      "%.17g s set in fmi3EnterInitializationMode", t, h, w->t_stop);
+    char why[1024];
+    if (!step_ok(t, h, w->time, w->stop_defined, w->t_stop, "fmi3EnterInitializationMode",
+                 why, sizeof why))
+        return refuse(w, fn, "%s", why);
     fmi3Status s = forwarded(w, p_fmi3DoStep(w->inner, t, h, noSetFMUStatePriorToCurrentPoint,
                                              eventHandlingNeeded, terminateSimulation,
                                              earlyReturn, lastSuccessfulTime));

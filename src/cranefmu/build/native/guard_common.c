@@ -246,3 +246,35 @@ static const Var *find_var(unsigned vr) {
     return NULL;
 }
 
+
+static int is_finite(double x) { return (x - x) == 0.0; }
+static double dabs(double x) { return x < 0 ? -x : x; }
+
+/* Whether a doStep from t by h may run for an FMU at time `time` (with a stop time if
+ * stop_defined, named by the function that set it); otherwise 0 with the reason in why. */
+static int step_ok(double t, double h, double time, int stop_defined, double t_stop,
+                   const char *stop_from, char *why, size_t whysize) {
+    if (!is_finite(t) || t < 0) {
+        snprintf(why, whysize, "currentCommunicationPoint = %.17g s must be finite and >= 0", t);
+        return 0;
+    }
+    if (!is_finite(h) || !(h > 0)) {
+        snprintf(why, whysize, "communicationStepSize = %.17g s: the communication step size "
+                 "must be finite and > 0", h);
+        return 0;
+    }
+    /* The master's t = t0 + k h and the FMU's sum of steps differ by rounding only. */
+    double tol = 1e-9 * (dabs(time) > 1.0 ? dabs(time) : 1.0) + 1e-6 * h;
+    if (dabs(t - time) > tol) {
+        snprintf(why, whysize, "currentCommunicationPoint = %.17g s, but the FMU is at t = "
+                 "%.17g s (the last step ended there); restore an FMU state to go back",
+                 t, time);
+        return 0;
+    }
+    if (stop_defined && t + h > t_stop + tol) {
+        snprintf(why, whysize, "the step from t = %.17g s by %.17g s ends after stopTime = "
+                 "%.17g s set in %s", t, h, t_stop, stop_from);
+        return 0;
+    }
+    return 1;
+}
