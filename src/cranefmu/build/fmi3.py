@@ -46,6 +46,8 @@ from .vartable import variable_table3
 #: The pythonfmu3 release whose C binary and Python package the FMI 3.0 FMUs are built with.
 PYTHONFMU3_VERSION = "0.3.4"
 NATIVE_SOURCE3 = Path(__file__).resolve().parent / "native" / "fmi3_wrapper.c"
+#: Included by NATIVE_SOURCE3: variable access, FMU state, the functions not offered.
+NATIVE_GUARD3 = NATIVE_SOURCE3.parent / "fmi3_guard.c"
 #: Platform folder of the Linux binary (FMI 3.0 platform tuple).
 PLATFORM = "x86_64-linux"
 #: Sub-folder of the FMI 2.0 output folder that receives the FMI 3.0 FMUs.
@@ -165,7 +167,8 @@ def patch_model_description3(xml: bytes, cls: Any, tag: str, native: bool) -> by
 def wrapper3_bytes(support: NativeSupport) -> bytes:
     """The compiled FMI 3.0 wrapper (once per process and configuration)."""
     return wrapper_bytes(support.compiler or "", support.libpython, support.soname,
-                         embedded_python.cache_key(NATIVE_SOURCE3) + NATIVE_COMMON.read_bytes(),
+                         embedded_python.cache_key(NATIVE_SOURCE3) + NATIVE_COMMON.read_bytes()
+                         + NATIVE_GUARD3.read_bytes(),
                          NATIVE_SOURCE3,
                          (f"-I{fmi3_headers()}",))
 
