@@ -39,12 +39,15 @@ from ..runtime.fmus import FMU_MODULES, fmu_class
 from . import embedded_python
 from .bundle import USE_OWN_COPY, available_fmus, build_raw, package_tag, rewrite_fmu
 from .model_description import _fmt, place_units_and_experiment, set_unit_and_range
-from .native import NativeSupport, native_support, wrapper_bytes
+from .native import NATIVE_COMMON, NativeSupport, native_support, wrapper_bytes
 from .units import Dimension, parse_unit
+from .vartable import variable_table3
 
 #: The pythonfmu3 release whose C binary and Python package the FMI 3.0 FMUs are built with.
 PYTHONFMU3_VERSION = "0.3.4"
 NATIVE_SOURCE3 = Path(__file__).resolve().parent / "native" / "fmi3_wrapper.c"
+#: Included by NATIVE_SOURCE3: variable access, FMU state, the functions not offered.
+NATIVE_GUARD3 = NATIVE_SOURCE3.parent / "fmi3_guard.c"
 #: Platform folder of the Linux binary (FMI 3.0 platform tuple).
 PLATFORM = "x86_64-linux"
 #: Sub-folder of the FMI 2.0 output folder that receives the FMI 3.0 FMUs.
@@ -164,7 +167,9 @@ def patch_model_description3(xml: bytes, cls: Any, tag: str, native: bool) -> by
 def wrapper3_bytes(support: NativeSupport) -> bytes:
     """The compiled FMI 3.0 wrapper (once per process and configuration)."""
     return wrapper_bytes(support.compiler or "", support.libpython, support.soname,
-                         embedded_python.cache_key(NATIVE_SOURCE3), NATIVE_SOURCE3,
+                         embedded_python.cache_key(NATIVE_SOURCE3) + NATIVE_COMMON.read_bytes()
+                         + NATIVE_GUARD3.read_bytes(),
+                         NATIVE_SOURCE3,
                          (f"-I{fmi3_headers()}",))
 
 
@@ -226,7 +231,10 @@ def build_fmu3(name: str, out_dir: Path | str, native: bool | None = None) -> Pa
             if member.startswith("sources/"):
                 return []
             if member == "modelDescription.xml":
-                return [(member, patch_model_description3(data, cls, tag, wrapper is not None))]
+                md = patch_model_description3(data, cls, tag, wrapper is not None)
+                # The variable table the wrapper checks calls against (vartable.py).
+                return [(member, md), (f"binaries/{PLATFORM}/{name}.variables",
+                                       variable_table3(md).encode())]
             if wrapper is not None and member == binary:
                 return [(f"binaries/{PLATFORM}/{name}.pythonfmu3.so", data), (member, wrapper)]
             return [(member, data)]

@@ -38,12 +38,15 @@
 #define _GNU_SOURCE
 #include <dlfcn.h>
 #include <pthread.h>
+#include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "fmi3Functions.h"
 #include "find_python.h"
+#include "guard_common.c"
 #ifdef CRANEFMU_HAVE_PYTHON_CHECK
 #include "cranefmu_python_check.h"
 #else
@@ -124,17 +127,46 @@ static void load_inner(void) {
     inner_lib = lib;
 }
 
-/* --- instances and logging ------------------------------------------------------------ */
+/* --- instances, state machine and logging --------------------------------------------
+ * The co-simulation state machine of FMI 3.0 (section 4.2, without event mode), checked
+ * here before pythonfmu3 sees a call. A refused call changes nothing and returns fmi3Error
+ * with one message "<function>: <why>". A model failure in fmi3DoStep leaves the instance in
+ * "StepMode after a failed step" (no further doStep: terminate, reset, restore a state or
+ * free), one in initialisation or terminate in "error" (reset, restore or free); only a
+ * failed fmi3Reset is fatal. Error messages always reach the host's logger; others follow
+ * loggingOn and fmi3SetDebugLogging's categories. */
+enum { S3_INSTANTIATED, S3_INIT, S3_STEP, S3_STEP_FAILED, S3_TERMINATED, S3_ERROR, S3_FATAL,
+       S3_COUNT };
+static const char *const state3_names[S3_COUNT] = {
+    "Instantiated", "InitializationMode", "StepMode", "StepMode after a failed step",
+    "Terminated", "error", "fatal"};
+#define S(x) (1u << (x))
+#define IN_ANY (S(S3_INSTANTIATED) | S(S3_INIT) | S(S3_STEP) | S(S3_STEP_FAILED) |            \
+                S(S3_TERMINATED) | S(S3_ERROR))
+#define IN_GET (S(S3_INIT) | S(S3_STEP) | S(S3_STEP_FAILED) | S(S3_TERMINATED) | S(S3_ERROR))
+#define IN_SET (S(S3_INSTANTIATED) | S(S3_INIT) | S(S3_STEP) | S(S3_STEP_FAILED))
+
 typedef struct {
     fmi3Instance inner;
     fmi3InstanceEnvironment env;
     fmi3LogMessageCallback log;
     size_t n_categories; /* 0: every category */
     char **categories;
+    char *token;         /* instantiationToken: the GUID in serialized states */
+    int state, logging_on;
+    int call_errors;     /* error messages passed to the host during the current call */
+    double time, t_stop;
+    int stop_defined;
 } Wrapper;
+
 
 static fmi3Status map_status(fmi3Status s) {
     return (s == fmi3Discard || s == fmi3Fatal) ? fmi3Error : s;
+}
+
+/* The instance behind a pointer a host passes, NULL unless it is a live one of ours. */
+static Wrapper *live3(fmi3Instance instance) {
+    return live_has(&live_instances, instance) ? (Wrapper *)instance : NULL;
 }
 
 static void free_categories(Wrapper *w) {
@@ -144,14 +176,42 @@ static void free_categories(Wrapper *w) {
     w->n_categories = 0;
 }
 
+/* Passes a message on: errors always (one per call: later ones of the same failure are
+ * pythonfmu3's repetitions), others only with logging on and in a chosen category. */
 static void emit(Wrapper *w, fmi3Status status, const char *category, const char *message) {
     if (w == NULL || w->log == NULL) return;
-    if (w->n_categories > 0) {
-        size_t i = 0;
-        while (i < w->n_categories && strcmp(w->categories[i], category) != 0) ++i;
-        if (i == w->n_categories) return;
+    if (status >= fmi3Error) {
+        if (w->call_errors++ > 0) return;
+    } else {
+        if (!w->logging_on) return;
+        if (w->n_categories > 0) {
+            size_t i = 0;
+            while (i < w->n_categories && strcmp(w->categories[i], category) != 0 &&
+                   strcmp(w->categories[i], "logAll") != 0)
+                ++i;
+            if (i == w->n_categories) return;
+        }
     }
     w->log(w->env, status, category, message ? message : "");
+}
+
+/* The text of a Python exception as pythonfmu3 logs it, without the exception machinery:
+ * the last line of a traceback, without a leading "SomeError: " class name. */
+static const char *exception_text(const char *m) {
+    if (m == NULL) return "";
+    const char *last = m;
+    for (const char *p = m; *p; ++p)
+        if (*p == '\n' && p[1] != '\0') last = p + 1;
+    const char *colon = strstr(last, ": ");
+    if (colon != NULL && colon > last) {
+        const char *q = last;
+        while (q < colon && ((*q >= 'A' && *q <= 'Z') || (*q >= 'a' && *q <= 'z') ||
+                             (*q >= '0' && *q <= '9') || *q == '_' || *q == '.'))
+            ++q;
+        if (q == colon && strstr(last, "Error") != NULL && strstr(last, "Error") < colon)
+            return colon + 2;
+    }
+    return last;
 }
 
 static void own_logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category,
@@ -160,25 +220,71 @@ static void own_logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3Strin
     /* pythonfmu3 logs exceptions with an empty category; name the one a host filters on. */
     if (category == NULL || category[0] == '\0')
         category = mapped == fmi3Error ? "logStatusError" : "logAll";
-    emit((Wrapper *)env, mapped, category, message);
+    emit((Wrapper *)env, mapped, category,
+         mapped >= fmi3Error ? exception_text(message) : message);
 }
 
-static fmi3Status unsupported(fmi3Instance instance, const char *function) {
-    char msg[256];
-    snprintf(msg, sizeof msg, "cranefmu: %s is not supported by this FMU (co-simulation "
-             "without event mode, clocks, derivatives or configuration mode)", function);
-    emit((Wrapper *)instance, fmi3Error, "logStatusError", msg);
+/* Refuses a call: one message "<fn>: <text>" with status error; returns fmi3Error. */
+__attribute__((format(printf, 3, 4)))
+static fmi3Status refuse(Wrapper *w, const char *fn, const char *fmt, ...) {
+    char text[2048];
+    int k = snprintf(text, sizeof text, "%s: ", fn);
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(text + k, sizeof text - (size_t)k, fmt, ap);
+    va_end(ap);
+    emit(w, fmi3Error, "logStatusError", text);
     return fmi3Error;
+}
+
+/* Whether fn may be called in w's state; fmi3OK or the refusal's status (one message). */
+static fmi3Status check_state(Wrapper *w, const char *fn, unsigned allowed) {
+    w->call_errors = 0;
+    if (w->state == S3_FATAL) {
+        char text[512];
+        snprintf(text, sizeof text, "%s: not allowed after fmi3Fatal; the instance is "
+                 "unusable, only fmi3FreeInstance may be called", fn);
+        emit(w, fmi3Fatal, "logStatusFatal", text);
+        return fmi3Fatal;
+    }
+    if (allowed & S(w->state)) return fmi3OK;
+    char states[256] = "";
+    for (int s = 0; s < S3_COUNT; ++s)
+        if (allowed & S(s)) {
+            size_t n = strlen(states);
+            snprintf(states + n, sizeof states - n, "%s%s", n ? ", " : "", state3_names[s]);
+        }
+    return refuse(w, fn, "not allowed in state %s; allowed in: %s", state3_names[w->state],
+                  allowed ? states : "no state of this FMU");
+}
+
+/* Result of a forwarded call: a model refusal (or an error message) is fmi3Error. */
+static fmi3Status forwarded(Wrapper *w, fmi3Status inner) {
+    fmi3Status s = map_status(inner);
+    if (s < fmi3Error && w->call_errors > 0) s = fmi3Error;
+    return s;
+}
+
+#define GUARD(fn, allowed)                                                                   \
+    Wrapper *w = live3(instance);                                                            \
+    if (w == NULL) return fmi3Error;                                                         \
+    {                                                                                        \
+        fmi3Status chk_ = check_state(w, fn, allowed);                                       \
+        if (chk_ != fmi3OK) return chk_;                                                     \
+    }
+
+static fmi3Status unsupported(fmi3Instance instance, const char *function) {
+    GUARD(function, IN_ANY)
+    return refuse(w, function, "not supported by this FMU (co-simulation without event "
+                  "mode, clocks, derivatives or configuration mode)");
 }
 
 static fmi3Status no_such_variables(fmi3Instance instance, const char *function,
                                     const char *type, size_t n) {
+    GUARD(function, IN_ANY)
     if (n == 0) return fmi3OK;
-    char msg[256];
-    snprintf(msg, sizeof msg, "cranefmu: %s: this FMU has no %s variables (it has Float64 "
-             "and String variables only)", function, type);
-    emit((Wrapper *)instance, fmi3Error, "logStatusError", msg);
-    return fmi3Error;
+    return refuse(w, function, "this FMU has no %s variables (it has Float64 and String "
+                  "variables only)", type);
 }
 
 EXPORT const char *fmi3GetVersion(void) { return fmi3Version; }
@@ -197,21 +303,43 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(
             fprintf(stderr, "%s\n", load_error);
         return NULL;
     }
+    pthread_mutex_lock(&table_lock);
+    int have = load_table();
+    pthread_mutex_unlock(&table_lock);
+    char why[1024] = "";
+    if (!have)
+        snprintf(why, sizeof why, "fmi3InstantiateCoSimulation: %s", table.error);
+    else if (instantiationToken == NULL || strcmp(instantiationToken, table.guid) != 0)
+        snprintf(why, sizeof why, "fmi3InstantiateCoSimulation: instantiationToken '%s' does "
+                 "not match this FMU's '%s' (modelDescription.xml of another FMU or another "
+                 "version?)", instantiationToken ? instantiationToken : "(NULL)", table.guid);
+    if (why[0] != '\0') {
+        if (logMessage != NULL) logMessage(instanceEnvironment, fmi3Error, "logStatusError", why);
+        return NULL;
+    }
     Wrapper *w = calloc(1, sizeof *w);
     if (w == NULL) return NULL;
     w->env = instanceEnvironment;
     w->log = logMessage;
+    w->logging_on = loggingOn != 0;
+    w->state = S3_INSTANTIATED;
+    w->token = strdup(instantiationToken ? instantiationToken : "");
     /* Event mode and intermediate updates are not offered (hasEventMode="false"). */
     (void)eventModeUsed;
     (void)intermediateUpdate;
     w->inner = p_fmi3InstantiateCoSimulation(
-        instanceName, instantiationToken, resourcePath, visible, loggingOn, fmi3False,
+        instanceName, instantiationToken, resourcePath, visible, fmi3True, fmi3False,
         earlyReturnAllowed, requiredIntermediateVariables, nRequiredIntermediateVariables, w,
         own_logger, NULL);
-    if (w->inner == NULL) {
+    if (w->inner == NULL || w->token == NULL) {
+        if (w->inner != NULL) p_fmi3FreeInstance(w->inner);
+        free(w->token);
         free(w);
         return NULL;
     }
+    /* The inner library logs everything; emit decides what the host sees. */
+    (void)p_fmi3SetDebugLogging(w->inner, fmi3True, 0, NULL);
+    live_add(&live_instances, w);
     if (loggingOn && logMessage != NULL && python_info[0] != '\0')
         logMessage(instanceEnvironment, fmi3OK, "logAll", python_info);
     return w;
@@ -243,25 +371,30 @@ EXPORT fmi3Instance fmi3InstantiateScheduledExecution(
 }
 
 EXPORT void fmi3FreeInstance(fmi3Instance instance) {
-    Wrapper *w = (Wrapper *)instance;
+    Wrapper *w = live3(instance);
     if (w == NULL) return;
+    live_remove(&live_instances, w);
     p_fmi3FreeInstance(w->inner);
     free_categories(w);
+    free(w->token);
     free(w);
 }
 
 EXPORT fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn,
                                       size_t nCategories, const fmi3String categories[]) {
-    Wrapper *w = (Wrapper *)instance;
-    if (w == NULL) return fmi3Error;
+    GUARD("fmi3SetDebugLogging", IN_ANY)
+    if (nCategories > 0 && categories == NULL)
+        return refuse(w, "fmi3SetDebugLogging", "categories is NULL with nCategories = %zu",
+                      nCategories);
     free_categories(w);
-    if (nCategories > 0 && categories != NULL) {
+    if (nCategories > 0) {
         w->categories = calloc(nCategories, sizeof *w->categories);
-        if (w->categories == NULL) return fmi3Error;
+        if (w->categories == NULL) return refuse(w, "fmi3SetDebugLogging", "out of memory");
         for (size_t i = 0; i < nCategories; ++i)
             w->categories[w->n_categories++] = strdup(categories[i] ? categories[i] : "");
     }
-    return map_status(p_fmi3SetDebugLogging(w->inner, loggingOn, 0, NULL));
+    w->logging_on = loggingOn != 0;
+    return fmi3OK;
 }
 
 EXPORT fmi3Status fmi3EnterInitializationMode(fmi3Instance instance,
@@ -269,13 +402,60 @@ EXPORT fmi3Status fmi3EnterInitializationMode(fmi3Instance instance,
                                               fmi3Float64 tolerance, fmi3Float64 startTime,
                                               fmi3Boolean stopTimeDefined,
                                               fmi3Float64 stopTime) {
-    Wrapper *w = (Wrapper *)instance;
-    if (w == NULL) return fmi3Error;
+    static const char fn[] = "fmi3EnterInitializationMode";
+    GUARD(fn, S(S3_INSTANTIATED))
+    if (toleranceDefined && !(is_finite(tolerance) && tolerance > 0))
+        return refuse(w, fn, "tolerance = %.17g must be finite and > 0 (toleranceDefined)",
+                      tolerance);
+    if (!is_finite(startTime) || startTime < 0)
+        return refuse(w, fn, "startTime = %.17g s must be finite and >= 0", startTime);
+    if (stopTimeDefined && !(is_finite(stopTime) && stopTime >= startTime))
+        return refuse(w, fn, "stopTime = %.17g s must be finite and >= startTime = %.17g s",
+                      stopTime, startTime);
     const fmi3ValueReference vr = CRANEFMU_START_TIME_VR;
-    fmi3Status s = map_status(p_fmi3SetFloat64(w->inner, &vr, 1, &startTime, 1));
-    if (s > fmi3Warning) return s;
-    return map_status(p_fmi3EnterInitializationMode(w->inner, toleranceDefined, tolerance,
-                                                    startTime, stopTimeDefined, stopTime));
+    fmi3Status s = forwarded(w, p_fmi3SetFloat64(w->inner, &vr, 1, &startTime, 1));
+    if (s <= fmi3Warning)
+        s = forwarded(w, p_fmi3EnterInitializationMode(w->inner, toleranceDefined, tolerance,
+                                                       startTime, stopTimeDefined, stopTime));
+    w->state = s <= fmi3Warning ? S3_INIT : S3_ERROR;
+    w->time = startTime;
+    w->stop_defined = stopTimeDefined != 0;
+    w->t_stop = stopTime;
+    return s;
+}
+
+EXPORT fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
+    GUARD("fmi3ExitInitializationMode", S(S3_INIT))
+    fmi3Status s = forwarded(w, p_fmi3ExitInitializationMode(w->inner));
+    w->state = s <= fmi3Warning ? S3_STEP : S3_ERROR;
+    return s;
+}
+
+EXPORT fmi3Status fmi3EnterStepMode(fmi3Instance instance) {
+    GUARD("fmi3EnterStepMode", 0)
+    return fmi3Error; /* unreachable: no event mode, exitInitializationMode enters StepMode */
+}
+
+EXPORT fmi3Status fmi3Terminate(fmi3Instance instance) {
+    GUARD("fmi3Terminate", S(S3_STEP) | S(S3_STEP_FAILED))
+    fmi3Status s = forwarded(w, p_fmi3Terminate(w->inner));
+    w->state = s <= fmi3Warning ? S3_TERMINATED : S3_ERROR;
+    return s;
+}
+
+EXPORT fmi3Status fmi3Reset(fmi3Instance instance) {
+    GUARD("fmi3Reset", IN_ANY)
+    fmi3Status s = forwarded(w, p_fmi3Reset(w->inner));
+    if (s <= fmi3Warning) {
+        w->state = S3_INSTANTIATED;
+        w->time = w->t_stop = 0.0;
+        w->stop_defined = 0;
+        return s;
+    }
+    w->state = S3_FATAL;
+    emit(w, fmi3Fatal, "logStatusFatal",
+         "fmi3Reset: the model could not be re-created; only fmi3FreeInstance remains");
+    return fmi3Fatal;
 }
 
 EXPORT fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint,
@@ -283,253 +463,29 @@ EXPORT fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunica
                              fmi3Boolean noSetFMUStatePriorToCurrentPoint,
                              fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminateSimulation,
                              fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
-    Wrapper *w = (Wrapper *)instance;
-    if (w == NULL || eventHandlingNeeded == NULL || terminateSimulation == NULL ||
-        earlyReturn == NULL || lastSuccessfulTime == NULL)
-        return fmi3Error;
+    static const char fn[] = "fmi3DoStep";
+    GUARD(fn, S(S3_STEP))
+    const double t = currentCommunicationPoint, h = communicationStepSize;
+    if (eventHandlingNeeded == NULL || terminateSimulation == NULL || earlyReturn == NULL ||
+        lastSuccessfulTime == NULL)
+        return refuse(w, fn, "eventHandlingNeeded, terminateSimulation, earlyReturn and "
+                      "lastSuccessfulTime must not be NULL");
     *eventHandlingNeeded = fmi3False;
     *terminateSimulation = fmi3False;
     *earlyReturn = fmi3False;
-    *lastSuccessfulTime = currentCommunicationPoint;
-    return map_status(p_fmi3DoStep(w->inner, currentCommunicationPoint, communicationStepSize,
-                                   noSetFMUStatePriorToCurrentPoint, eventHandlingNeeded,
-                                   terminateSimulation, earlyReturn, lastSuccessfulTime));
-}
-
-EXPORT fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
-    Wrapper *w = (Wrapper *)instance;
-    if (w == NULL || FMUState == NULL) return fmi3Error;
-    if (*FMUState != NULL) { /* a state handed back for reuse: free it, take a new one */
-        p_fmi3FreeFMUState(w->inner, FMUState);
-        *FMUState = NULL;
-    }
-    return map_status(p_fmi3GetFMUState(w->inner, FMUState));
-}
-
-EXPORT fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
-    Wrapper *w = (Wrapper *)instance;
-    if (w == NULL) return fmi3Error;
-    if (FMUState == NULL || *FMUState == NULL) return fmi3OK;
-    fmi3Status s = map_status(p_fmi3FreeFMUState(w->inner, FMUState));
-    *FMUState = NULL;
+    *lastSuccessfulTime = w->time;
+    char why[1024];
+    if (!step_ok(t, h, w->time, w->stop_defined, w->t_stop, "fmi3EnterInitializationMode",
+                 why, sizeof why))
+        return refuse(w, fn, "%s", why);
+    fmi3Status s = forwarded(w, p_fmi3DoStep(w->inner, t, h, noSetFMUStatePriorToCurrentPoint,
+                                             eventHandlingNeeded, terminateSimulation,
+                                             earlyReturn, lastSuccessfulTime));
+    if (s <= fmi3Warning) w->time = t + h;
+    else w->state = S3_STEP_FAILED;
+    *lastSuccessfulTime = w->time;
     return s;
 }
 
-/* Forwarders: fmi3Status name(fmi3Instance instance, PARAMS) -> inner(w->inner, ARGS). */
-#define FORWARD(name, PARAMS, ARGS)                                                          \
-    EXPORT fmi3Status name(fmi3Instance instance, PARAMS) {                                  \
-        Wrapper *w = (Wrapper *)instance;                                                    \
-        if (w == NULL) return fmi3Error;                                                     \
-        return map_status(p_##name(w->inner, ARGS));                                         \
-    }
-#define FORWARD0(name)                                                                       \
-    EXPORT fmi3Status name(fmi3Instance instance) {                                          \
-        Wrapper *w = (Wrapper *)instance;                                                    \
-        if (w == NULL) return fmi3Error;                                                     \
-        return map_status(p_##name(w->inner));                                               \
-    }
-#define P(...) __VA_ARGS__
-#define GETSET(T)                                                                            \
-    FORWARD(fmi3Get##T, P(const fmi3ValueReference vr[], size_t nvr, fmi3##T v[], size_t n), \
-            P(vr, nvr, v, n))                                                                \
-    FORWARD(fmi3Set##T,                                                                      \
-            P(const fmi3ValueReference vr[], size_t nvr, const fmi3##T v[], size_t n),       \
-            P(vr, nvr, v, n))
-
-FORWARD0(fmi3ExitInitializationMode)
-FORWARD0(fmi3EnterStepMode)
-FORWARD0(fmi3Terminate)
-FORWARD0(fmi3Reset)
-GETSET(Float64)
-GETSET(Int32)
-GETSET(Int64)
-GETSET(UInt64)
-GETSET(Boolean)
-GETSET(String)
-FORWARD(fmi3SetFMUState, P(fmi3FMUState s), P(s))
-FORWARD(fmi3SerializedFMUStateSize, P(fmi3FMUState s, size_t *size), P(s, size))
-FORWARD(fmi3SerializeFMUState, P(fmi3FMUState s, fmi3Byte b[], size_t size), P(s, b, size))
-FORWARD(fmi3DeserializeFMUState, P(const fmi3Byte b[], size_t size, fmi3FMUState *s),
-        P(b, size, s))
-
-/* --- answered here: not offered by this FMU (see 4. above) ---------------------------- */
-EXPORT fmi3Status fmi3GetFloat32(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Float32 values[], size_t nValues) {
-    (void)valueReferences; (void)nValueReferences; (void)values; (void)nValues;
-    return no_such_variables(instance, "fmi3GetFloat32", "Float32", nValueReferences);
-}
-EXPORT fmi3Status fmi3SetFloat32(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Float32 values[], size_t nValues) {
-    (void)valueReferences; (void)nValueReferences; (void)values; (void)nValues;
-    return no_such_variables(instance, "fmi3SetFloat32", "Float32", nValueReferences);
-}
-EXPORT fmi3Status fmi3GetInt8(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Int8 values[], size_t nValues) {
-    (void)valueReferences; (void)nValueReferences; (void)values; (void)nValues;
-    return no_such_variables(instance, "fmi3GetInt8", "Int8", nValueReferences);
-}
-EXPORT fmi3Status fmi3SetInt8(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Int8 values[], size_t nValues) {
-    (void)valueReferences; (void)nValueReferences; (void)values; (void)nValues;
-    return no_such_variables(instance, "fmi3SetInt8", "Int8", nValueReferences);
-}
-EXPORT fmi3Status fmi3GetUInt8(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt8 values[], size_t nValues) {
-    (void)valueReferences; (void)nValueReferences; (void)values; (void)nValues;
-    return no_such_variables(instance, "fmi3GetUInt8", "Int8", nValueReferences);
-}
-EXPORT fmi3Status fmi3SetUInt8(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt8 values[], size_t nValues) {
-    (void)valueReferences; (void)nValueReferences; (void)values; (void)nValues;
-    return no_such_variables(instance, "fmi3SetUInt8", "Int8", nValueReferences);
-}
-EXPORT fmi3Status fmi3GetInt16(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Int16 values[], size_t nValues) {
-    (void)valueReferences; (void)nValueReferences; (void)values; (void)nValues;
-    return no_such_variables(instance, "fmi3GetInt16", "Int16", nValueReferences);
-}
-EXPORT fmi3Status fmi3SetInt16(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Int16 values[], size_t nValues) {
-    (void)valueReferences; (void)nValueReferences; (void)values; (void)nValues;
-    return no_such_variables(instance, "fmi3SetInt16", "Int16", nValueReferences);
-}
-EXPORT fmi3Status fmi3GetUInt16(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt16 values[], size_t nValues) {
-    (void)valueReferences; (void)nValueReferences; (void)values; (void)nValues;
-    return no_such_variables(instance, "fmi3GetUInt16", "Int16", nValueReferences);
-}
-EXPORT fmi3Status fmi3SetUInt16(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt16 values[], size_t nValues) {
-    (void)valueReferences; (void)nValueReferences; (void)values; (void)nValues;
-    return no_such_variables(instance, "fmi3SetUInt16", "Int16", nValueReferences);
-}
-EXPORT fmi3Status fmi3GetUInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt32 values[], size_t nValues) {
-    (void)valueReferences; (void)nValueReferences; (void)values; (void)nValues;
-    return no_such_variables(instance, "fmi3GetUInt32", "UInt32", nValueReferences);
-}
-EXPORT fmi3Status fmi3SetUInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt32 values[], size_t nValues) {
-    (void)valueReferences; (void)nValueReferences; (void)values; (void)nValues;
-    return no_such_variables(instance, "fmi3SetUInt32", "UInt32", nValueReferences);
-}
-EXPORT fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, size_t valueSizes[], fmi3Binary values[], size_t nValues) {
-    (void)valueReferences; (void)nValueReferences; (void)valueSizes; (void)values; (void)nValues;
-    return no_such_variables(instance, "fmi3GetBinary", "Binary", nValueReferences);
-}
-EXPORT fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const size_t valueSizes[], const fmi3Binary values[], size_t nValues) {
-    (void)valueReferences; (void)nValueReferences; (void)valueSizes; (void)values; (void)nValues;
-    return no_such_variables(instance, "fmi3SetBinary", "Binary", nValueReferences);
-}
-EXPORT fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Clock values[]) {
-    (void)valueReferences; (void)nValueReferences; (void)values;
-    return no_such_variables(instance, "fmi3GetClock", "Clock", nValueReferences);
-}
-EXPORT fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Clock values[]) {
-    (void)valueReferences; (void)nValueReferences; (void)values;
-    return no_such_variables(instance, "fmi3SetClock", "Clock", nValueReferences);
-}
-EXPORT fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) {
-    
-    return unsupported(instance, "fmi3EnterConfigurationMode");
-}
-EXPORT fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) {
-    
-    return unsupported(instance, "fmi3ExitConfigurationMode");
-}
-EXPORT fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
-    
-    return unsupported(instance, "fmi3EnterEventMode");
-}
-EXPORT fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference, size_t* nDependencies) {
-    (void)valueReference; (void)nDependencies;
-    return unsupported(instance, "fmi3GetNumberOfVariableDependencies");
-}
-EXPORT fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent, size_t elementIndicesOfDependent[], fmi3ValueReference independents[], size_t elementIndicesOfIndependents[], fmi3DependencyKind dependencyKinds[], size_t nDependencies) {
-    (void)dependent; (void)elementIndicesOfDependent; (void)independents; (void)elementIndicesOfIndependents; (void)dependencyKinds; (void)nDependencies;
-    return unsupported(instance, "fmi3GetVariableDependencies");
-}
-EXPORT fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
-    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity; (void)nSensitivity;
-    return unsupported(instance, "fmi3GetDirectionalDerivative");
-}
-EXPORT fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
-    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity; (void)nSensitivity;
-    return unsupported(instance, "fmi3GetAdjointDerivative");
-}
-EXPORT fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[]) {
-    (void)valueReferences; (void)nValueReferences; (void)intervals; (void)qualifiers;
-    return unsupported(instance, "fmi3GetIntervalDecimal");
-}
-EXPORT fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[], fmi3IntervalQualifier qualifiers[]) {
-    (void)valueReferences; (void)nValueReferences; (void)counters; (void)resolutions; (void)qualifiers;
-    return unsupported(instance, "fmi3GetIntervalFraction");
-}
-EXPORT fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Float64 shifts[]) {
-    (void)valueReferences; (void)nValueReferences; (void)shifts;
-    return unsupported(instance, "fmi3GetShiftDecimal");
-}
-EXPORT fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[]) {
-    (void)valueReferences; (void)nValueReferences; (void)counters; (void)resolutions;
-    return unsupported(instance, "fmi3GetShiftFraction");
-}
-EXPORT fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Float64 intervals[]) {
-    (void)valueReferences; (void)nValueReferences; (void)intervals;
-    return unsupported(instance, "fmi3SetIntervalDecimal");
-}
-EXPORT fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
-    (void)valueReferences; (void)nValueReferences; (void)counters; (void)resolutions;
-    return unsupported(instance, "fmi3SetIntervalFraction");
-}
-EXPORT fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Float64 shifts[]) {
-    (void)valueReferences; (void)nValueReferences; (void)shifts;
-    return unsupported(instance, "fmi3SetShiftDecimal");
-}
-EXPORT fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
-    (void)valueReferences; (void)nValueReferences; (void)counters; (void)resolutions;
-    return unsupported(instance, "fmi3SetShiftFraction");
-}
-EXPORT fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) {
-    
-    return unsupported(instance, "fmi3EvaluateDiscreteStates");
-}
-EXPORT fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean* discreteStatesNeedUpdate, fmi3Boolean* terminateSimulation, fmi3Boolean* nominalsOfContinuousStatesChanged, fmi3Boolean* valuesOfContinuousStatesChanged, fmi3Boolean* nextEventTimeDefined, fmi3Float64* nextEventTime) {
-    (void)discreteStatesNeedUpdate; (void)terminateSimulation; (void)nominalsOfContinuousStatesChanged; (void)valuesOfContinuousStatesChanged; (void)nextEventTimeDefined; (void)nextEventTime;
-    return unsupported(instance, "fmi3UpdateDiscreteStates");
-}
-EXPORT fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
-    
-    return unsupported(instance, "fmi3EnterContinuousTimeMode");
-}
-EXPORT fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean* enterEventMode, fmi3Boolean* terminateSimulation) {
-    (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation;
-    return unsupported(instance, "fmi3CompletedIntegratorStep");
-}
-EXPORT fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
-    (void)time;
-    return unsupported(instance, "fmi3SetTime");
-}
-EXPORT fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[], size_t nContinuousStates) {
-    (void)continuousStates; (void)nContinuousStates;
-    return unsupported(instance, "fmi3SetContinuousStates");
-}
-EXPORT fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[], size_t nContinuousStates) {
-    (void)derivatives; (void)nContinuousStates;
-    return unsupported(instance, "fmi3GetContinuousStateDerivatives");
-}
-EXPORT fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[], size_t nEventIndicators) {
-    (void)eventIndicators; (void)nEventIndicators;
-    return unsupported(instance, "fmi3GetEventIndicators");
-}
-EXPORT fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[], size_t nContinuousStates) {
-    (void)continuousStates; (void)nContinuousStates;
-    return unsupported(instance, "fmi3GetContinuousStates");
-}
-EXPORT fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[], size_t nContinuousStates) {
-    (void)nominals; (void)nContinuousStates;
-    return unsupported(instance, "fmi3GetNominalsOfContinuousStates");
-}
-EXPORT fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t* nEventIndicators) {
-    (void)nEventIndicators;
-    return unsupported(instance, "fmi3GetNumberOfEventIndicators");
-}
-EXPORT fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t* nContinuousStates) {
-    (void)nContinuousStates;
-    return unsupported(instance, "fmi3GetNumberOfContinuousStates");
-}
-EXPORT fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues) {
-    (void)valueReferences; (void)nValueReferences; (void)orders; (void)values; (void)nValues;
-    return unsupported(instance, "fmi3GetOutputDerivatives");
-}
-EXPORT fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference, fmi3Float64 activationTime) {
-    (void)clockReference; (void)activationTime;
-    return unsupported(instance, "fmi3ActivateModelPartition");
-}
+/* Variable access, FMU state and the functions this FMU does not offer. */
+#include "fmi3_guard.c"

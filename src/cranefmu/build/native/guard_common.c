@@ -1,0 +1,280 @@
+/*
+ * cranefmu native wrappers: what the FMI 2.0 guard (fmi2_guard.c) and the FMI 3.0 wrapper
+ * (fmi3_wrapper.c) share, independent of the FMI version: the registry of live pointers
+ * (instances and FMU states a host passes are used only if listed), the '%'-escaping of
+ * finished log texts, and the header of serialized FMU states (magic, format version, the
+ * FMU's GUID or instantiation token, the wrapper's state, payload length, FNV-1a checksum),
+ * verified by state_header_ok before any payload byte is decoded.
+ *
+ * The variable table (value reference, type, causality, variability, initial, name), the
+ * GUID (FMI 3.0: instantiationToken) and the log categories: <modelIdentifier>.variables next
+ * to the library, written by cranefmu.build.vartable.
+ *
+ * Included (not linked) by both, before their own code; needs <pthread.h>, <stdint.h>,
+ * <stdio.h>, <stdlib.h>, <string.h>, <dlfcn.h> (with _GNU_SOURCE).
+ */
+
+/* Live instances and FMU states: a pointer a host passes is used only if it is listed. */
+typedef struct Node { void *p; struct Node *next; } Node;
+static Node *live_instances, *live_states;
+static pthread_mutex_t live_lock = PTHREAD_MUTEX_INITIALIZER;
+
+static void live_add(Node **list, void *p) {
+    Node *n = malloc(sizeof *n);
+    if (n == NULL) return;
+    pthread_mutex_lock(&live_lock);
+    n->p = p;
+    n->next = *list;
+    *list = n;
+    pthread_mutex_unlock(&live_lock);
+}
+
+static int live_has(Node **list, const void *p) {
+    if (p == NULL) return 0;
+    pthread_mutex_lock(&live_lock);
+    Node *n = *list;
+    while (n != NULL && n->p != p) n = n->next;
+    pthread_mutex_unlock(&live_lock);
+    return n != NULL;
+}
+
+static void live_remove(Node **list, const void *p) {
+    pthread_mutex_lock(&live_lock);
+    for (Node **q = list; *q != NULL; q = &(*q)->next)
+        if ((*q)->p == p) {
+            Node *n = *q;
+            *q = n->next;
+            free(n);
+            break;
+        }
+    pthread_mutex_unlock(&live_lock);
+}
+
+/* The text with '%' doubled (malloc'd, NULL without memory): hosts get finished text as
+ * the format with no arguments, which printf-style hosts print right and hosts that cannot
+ * read variable arguments (ctypes callbacks such as fmpy's) still get whole. */
+static char *escape_percent(const char *text) {
+    size_t n = 0;
+    for (const char *p = text; *p; ++p) n += (*p == '%') ? 2 : 1;
+    char *escaped = malloc(n + 1);
+    if (escaped == NULL) return NULL;
+    char *q = escaped;
+    for (const char *p = text; *p; ++p) {
+        *q++ = *p;
+        if (*p == '%') *q++ = '%';
+    }
+    *q = '\0';
+    return escaped;
+}
+
+/* Serialized state: header (little-endian, as the Linux targets) then pythonfmu's payload. */
+#define STATE_MAGIC "CRANEFMU"
+#define STATE_FORMAT 1u
+typedef struct {
+    char magic[8];
+    uint32_t format, header_size;
+    char guid[64];
+    uint32_t state, stop_defined;
+    double t_start, t_stop, time;
+    uint64_t payload_size;
+    uint64_t checksum; /* FNV-1a 64 of the header (this field zero) and the payload */
+} StateHeader;
+
+static uint64_t fnv1a(uint64_t h, const void *data, size_t n) {
+    const unsigned char *p = data;
+    for (size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 1099511628211ull;
+    return h;
+}
+
+static uint64_t state_checksum(const StateHeader *hd, const void *payload, size_t n) {
+    StateHeader copy = *hd;
+    copy.checksum = 0;
+    return fnv1a(fnv1a(14695981039346656037ull, &copy, sizeof copy), payload, n);
+}
+
+/* Whether bytes[0, size) is a serialized state of the FMU with this GUID; the header in *hd.
+ * Otherwise 0 with the reason in why (a sentence without the function name). */
+static int state_header_ok(const void *bytes, size_t size, const char *guid, StateHeader *hd,
+                           char *why, size_t whysize) {
+    if (size < sizeof *hd) {
+        snprintf(why, whysize, "%zu bytes are not a cranefmu FMU state (at least %zu: header "
+                 "and payload); truncated?", size, sizeof *hd);
+        return 0;
+    }
+    memcpy(hd, bytes, sizeof *hd);
+    if (memcmp(hd->magic, STATE_MAGIC, 8) != 0) {
+        snprintf(why, whysize, "the bytes are not a serialized cranefmu FMU state (no '%s' "
+                 "magic at the start)", STATE_MAGIC);
+        return 0;
+    }
+    if (hd->format != STATE_FORMAT || hd->header_size != sizeof *hd) {
+        snprintf(why, whysize, "state format version %u (header %u bytes); this FMU reads "
+                 "version %u (%zu bytes): the state comes from another version of cranefmu",
+                 hd->format, hd->header_size, STATE_FORMAT, sizeof *hd);
+        return 0;
+    }
+    hd->guid[sizeof hd->guid - 1] = '\0';
+    if (strcmp(hd->guid, guid) != 0) {
+        snprintf(why, whysize, "the state belongs to the FMU with GUID '%s', this FMU's GUID "
+                 "is '%s': a state from another FMU or another build of this one", hd->guid,
+                 guid);
+        return 0;
+    }
+    if (hd->payload_size != size - sizeof *hd) {
+        snprintf(why, whysize, "%zu bytes, but the header announces %llu: truncated or "
+                 "padded state", size, (unsigned long long)(hd->payload_size + sizeof *hd));
+        return 0;
+    }
+    if (hd->checksum != state_checksum(hd, (const char *)bytes + sizeof *hd, size - sizeof *hd)) {
+        snprintf(why, whysize, "checksum mismatch: the serialized state is corrupted");
+        return 0;
+    }
+    return 1;
+}
+
+enum { C_PARAMETER, C_CALCULATED_PARAMETER, C_INPUT, C_OUTPUT, C_LOCAL, C_INDEPENDENT,
+       C_STRUCTURAL_PARAMETER /* FMI 3.0 only */ };
+enum { V_CONSTANT, V_FIXED, V_TUNABLE, V_DISCRETE, V_CONTINUOUS };
+enum { I_NONE, I_EXACT, I_APPROX, I_CALCULATED };
+static const char *const causality_names[] = {"parameter", "calculatedParameter", "input",
+                                              "output", "local", "independent",
+                                              "structuralParameter"};
+static const char *const variability_names[] = {"constant", "fixed", "tunable", "discrete",
+                                                "continuous"};
+
+typedef struct {
+    unsigned vr;
+    char type; /* 'R', 'I', 'B', 'S' */
+    unsigned char causality, variability, initial;
+    char *name;
+} Var;
+
+typedef struct {
+    int loaded;
+    char guid[128];
+    Var *vars; /* sorted by value reference */
+    size_t n;
+    char **cats;
+    size_t ncats;
+    char error[1024];
+} Table;
+
+static Table table;
+static pthread_mutex_t table_lock = PTHREAD_MUTEX_INITIALIZER;
+
+static int lookup_index(const char *const *names, int n, const char *s) {
+    for (int i = 0; i < n; ++i)
+        if (strcmp(names[i], s) == 0) return i;
+    return -1;
+}
+
+static int cmp_var(const void *a, const void *b) {
+    unsigned x = ((const Var *)a)->vr, y = ((const Var *)b)->vr;
+    return x < y ? -1 : x > y;
+}
+
+/* Reads <this library without .so>.variables once per process (under table_lock). */
+static int load_table(void) {
+    if (table.loaded) return 1;
+    Dl_info info;
+    if (dladdr((void *)&load_table, &info) == 0 || info.dli_fname == NULL) {
+        snprintf(table.error, sizeof table.error, "cannot locate the wrapper library");
+        return 0;
+    }
+    /* Pinned: a host that dlcloses and dlopens the FMU per instance (fmpy's FMU2Slave
+     * does) keeps the table, the registries and the pool of parked instances (their
+     * memory would otherwise leak with every reload; pythonfmu's binary stays loaded
+     * anyway, its interpreter thread holds it). */
+    (void)dlopen(info.dli_fname, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE);
+    char path[4096];
+    size_t len = strlen(info.dli_fname);
+    if (len > 3 && strcmp(info.dli_fname + len - 3, ".so") == 0) len -= 3;
+    snprintf(path, sizeof path, "%.*s.variables", (int)len, info.dli_fname);
+    FILE *f = fopen(path, "r");
+    if (f == NULL) {
+        snprintf(table.error, sizeof table.error, "cannot read the variable table %s", path);
+        return 0;
+    }
+    char line[4096];
+    size_t cap = 0;
+    int ok = fgets(line, sizeof line, f) != NULL && strncmp(line, "cranefmu-variables 1", 20) == 0;
+    while (ok && fgets(line, sizeof line, f) != NULL) {
+        char a[64], b[64], c[64], d[64], name[2048];
+        unsigned vr;
+        if (sscanf(line, "guid %127s", table.guid) == 1) continue;
+        if (sscanf(line, "category %2047s", name) == 1) {
+            char **cats = realloc(table.cats, (table.ncats + 1) * sizeof *cats);
+            if (cats == NULL) { ok = 0; break; }
+            table.cats = cats;
+            table.cats[table.ncats++] = strdup(name);
+            continue;
+        }
+        if (sscanf(line, "var %u %63s %63s %63s %63s %2047s", &vr, a, b, c, d, name) != 6) {
+            ok = 0;
+            break;
+        }
+        int ca = lookup_index(causality_names, 7, b), va = lookup_index(variability_names, 5, c);
+        const char *const initials[] = {"-", "exact", "approx", "calculated"};
+        int in = lookup_index(initials, 4, d);
+        if (strchr("RIBS", a[0]) == NULL || ca < 0 || va < 0 || in < 0) { ok = 0; break; }
+        if (table.n == cap) {
+            cap = cap ? 2 * cap : 64;
+            Var *v = realloc(table.vars, cap * sizeof *v);
+            if (v == NULL) { ok = 0; break; }
+            table.vars = v;
+        }
+        table.vars[table.n++] = (Var){vr, a[0], (unsigned char)ca, (unsigned char)va,
+                                      (unsigned char)in, strdup(name)};
+    }
+    fclose(f);
+    if (!ok || table.guid[0] == '\0') {
+        snprintf(table.error, sizeof table.error, "the variable table %s is malformed", path);
+        return 0;
+    }
+    qsort(table.vars, table.n, sizeof *table.vars, cmp_var);
+    table.loaded = 1;
+    return 1;
+}
+
+static const Var *find_var(unsigned vr) {
+    size_t lo = 0, hi = table.n;
+    while (lo < hi) {
+        size_t mid = (lo + hi) / 2;
+        if (table.vars[mid].vr == vr) return &table.vars[mid];
+        if (table.vars[mid].vr < vr) lo = mid + 1; else hi = mid;
+    }
+    return NULL;
+}
+
+
+static int is_finite(double x) { return (x - x) == 0.0; }
+static double dabs(double x) { return x < 0 ? -x : x; }
+
+/* Whether a doStep from t by h may run for an FMU at time `time` (with a stop time if
+ * stop_defined, named by the function that set it); otherwise 0 with the reason in why. */
+static int step_ok(double t, double h, double time, int stop_defined, double t_stop,
+                   const char *stop_from, char *why, size_t whysize) {
+    if (!is_finite(t) || t < 0) {
+        snprintf(why, whysize, "currentCommunicationPoint = %.17g s must be finite and >= 0", t);
+        return 0;
+    }
+    if (!is_finite(h) || !(h > 0)) {
+        snprintf(why, whysize, "communicationStepSize = %.17g s: the communication step size "
+                 "must be finite and > 0", h);
+        return 0;
+    }
+    /* The master's t = t0 + k h and the FMU's sum of steps differ by rounding only. */
+    double tol = 1e-9 * (dabs(time) > 1.0 ? dabs(time) : 1.0) + 1e-6 * h;
+    if (dabs(t - time) > tol) {
+        snprintf(why, whysize, "currentCommunicationPoint = %.17g s, but the FMU is at t = "
+                 "%.17g s (the last step ended there); restore an FMU state to go back",
+                 t, time);
+        return 0;
+    }
+    if (stop_defined && t + h > t_stop + tol) {
+        snprintf(why, whysize, "the step from t = %.17g s by %.17g s ends after stopTime = "
+                 "%.17g s set in %s", t, h, t_stop, stop_from);
+        return 0;
+    }
+    return 1;
+}
