@@ -44,6 +44,7 @@ from .bundle import (
     check_pythonfmu,
     entry_script,
     package_tag,
+    prepare_build,
     rewrite_fmu,
 )
 from .model_description import patch_model_description
@@ -82,15 +83,9 @@ def build_fmu(name: str, out_dir: Path | str, native: bool | None = None) -> Pat
     """
     from pythonfmu.builder import FmuBuilder
 
-    if name not in FMU_MODULES:
-        raise ValueError(f"unknown FMU {name!r}; known: {', '.join(FMU_MODULES)}")
+    b = prepare_build(name, out_dir, native, 2)
     check_pythonfmu()
-    support = native_support()
-    use_native = support.enabled if native is None else native
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    tag = package_tag()
-    cls = fmu_class(name)
+    tag, cls, support, use_native = b.tag, b.cls, b.support, b.use_native
     binary = f"binaries/linux64/{name}.so"
     with tempfile.TemporaryDirectory(prefix="cranefmu_build_") as tmp:
         tmpd = Path(tmp)
@@ -114,7 +109,7 @@ def build_fmu(name: str, out_dir: Path | str, native: bool | None = None) -> Pat
                 return [(f"binaries/linux64/{name}.pythonfmu.so", data), (member, wrapper)]
             return [(member, data)]
 
-        return rewrite_fmu(raw, out_dir / f"{name}.fmu", change)
+        return rewrite_fmu(raw, b.out_dir / f"{name}.fmu", change)
 
 
 def build_all(out_dir: Path | str, names: list[str] | None = None,

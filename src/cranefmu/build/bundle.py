@@ -17,11 +17,14 @@ import shutil
 import sys
 import zipfile
 from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from .. import __version__
-from ..runtime.fmus import FMU_MODULES
+from ..runtime.fmus import FMU_MODULES, fmu_class
 from ..runtime.fmus.base import PYTHONFMU_VERSION
+from .native import NativeSupport, native_support
 
 #: The FMU runtime: bundled whole into every FMU (and nothing else is).
 RUNTIME_DIR = Path(__file__).resolve().parent.parent / "runtime"
@@ -156,3 +159,27 @@ from {tag}.fmus import fmu_class as _fmu_class  # noqa: E402
 
 {name} = _fmu_class("{name}", 2)
 '''
+
+
+@dataclass(frozen=True)
+class FmuBuild:
+    """What building one FMU of either FMI version starts from (:func:`prepare_build`)."""
+
+    tag: str  # the bundle name, package_tag()
+    cls: Any  # the FMU class of the model for this FMI version
+    support: NativeSupport
+    use_native: bool  # ship the native Linux wrapper in front of the library's binary
+    out_dir: Path  # exists
+
+
+def prepare_build(name: str, out_dir: Path | str, native: bool | None,
+                  fmi_version: int) -> FmuBuild:
+    """Check the model name, decide on the native wrapper (None: when a compiler exists)
+    and create ``out_dir``: the steps both FMI versions' builders share."""
+    if name not in FMU_MODULES:
+        raise ValueError(f"unknown FMU {name!r}; known: {', '.join(FMU_MODULES)}")
+    support = native_support()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    return FmuBuild(package_tag(), fmu_class(name, fmi_version), support,
+                    support.enabled if native is None else native, out)

@@ -35,11 +35,10 @@ from pathlib import Path
 from typing import Any
 
 from .. import __version__
-from ..runtime.fmus import FMU_MODULES, fmu_class
 from . import embedded_python
-from .bundle import USE_OWN_COPY, available_fmus, build_raw, package_tag, rewrite_fmu
+from .bundle import USE_OWN_COPY, available_fmus, build_raw, prepare_build, rewrite_fmu
 from .model_description import _fmt, place_units_and_experiment, set_unit_and_range
-from .native import NATIVE_COMMON, NativeSupport, native_support, wrapper_bytes
+from .native import NATIVE_COMMON, NativeSupport, wrapper_bytes
 from .units import Dimension, parse_unit
 from .vartable import variable_table3
 
@@ -207,15 +206,9 @@ def build_fmu3(name: str, out_dir: Path | str, native: bool | None = None) -> Pa
     """
     from pythonfmu3.builder import FmuBuilder
 
-    if name not in FMU_MODULES:
-        raise ValueError(f"unknown FMU {name!r}; known: {', '.join(FMU_MODULES)}")
+    b = prepare_build(name, out_dir, native, 3)
     _check_pythonfmu3()
-    support = native_support()
-    use_native = support.enabled if native is None else native
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    tag = package_tag()
-    cls = fmu_class(name, 3)
+    tag, cls, support, use_native = b.tag, b.cls, b.support, b.use_native
     binary = f"binaries/{PLATFORM}/{name}.so"
     with tempfile.TemporaryDirectory(prefix="cranefmu_build3_") as tmp:
         tmpd = Path(tmp)
@@ -239,7 +232,7 @@ def build_fmu3(name: str, out_dir: Path | str, native: bool | None = None) -> Pa
                 return [(f"binaries/{PLATFORM}/{name}.pythonfmu3.so", data), (member, wrapper)]
             return [(member, data)]
 
-        return rewrite_fmu(raw, out_dir / f"{name}.fmu", change)
+        return rewrite_fmu(raw, b.out_dir / f"{name}.fmu", change)
 
 
 def build_all3(out_dir: Path | str, names: list[str] | None = None,
