@@ -14,9 +14,10 @@ Two measurements, both printed (nothing is asserted; this is not a test):
 
 ``leak``
     Every FMU instantiated, set up, initialised, stepped ``--leak-steps`` times, terminated
-    and freed ``--cycles`` times in one process (fmpy ``FMU2Slave``), after ``--warmup``
-    cycles that pay one-time costs (module import, numpy caches). Prints RSS before and
-    after and the growth per cycle.
+    and freed ``--cycles`` times in one process (fmpy ``FMU2Slave``; with ``--fmi 3`` the
+    FMI 3.0 FMUs of ``<fmu-dir>/fmi3`` through ``FMU3Slave``), after ``--warmup`` cycles
+    that pay one-time costs (module import, numpy caches). Prints RSS before and after and
+    the growth per cycle.
 
 ``runs``
     ``--runs`` short co-simulations (``--run-stop`` s of the reference scenario each, 1 ms
@@ -34,7 +35,7 @@ Usage::
 
     python scripts/soak.py [--mode run|leak|runs|all] [--hours 1] [--step 0.01]
                            [--repeats 2] [--cycles 200] [--runs 50] [--tracemalloc]
-                           [--fmu-dir fmus] [--measure-only 60]
+                           [--fmi 2|3] [--fmu-dir fmus] [--measure-only 60]
 """
 
 from __future__ import annotations
@@ -153,13 +154,19 @@ def soak_run(args: argparse.Namespace) -> None:
 
 def _cycle(name: str, unzip: str, md: object, steps: int, i: int) -> None:
     from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
 
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip,  # type: ignore[attr-defined]
-                    modelIdentifier=md.coSimulation.modelIdentifier,  # type: ignore[attr-defined]
-                    instanceName=f"{name}_{i}")
+    fmi3 = md.fmiVersion.startswith("3")  # type: ignore[attr-defined]
+    fmu = (FMU3Slave if fmi3 else FMU2Slave)(
+        guid=md.guid, unzipDirectory=unzip,  # type: ignore[attr-defined]
+        modelIdentifier=md.coSimulation.modelIdentifier,  # type: ignore[attr-defined]
+        instanceName=f"{name}_{i}")
     fmu.instantiate()
-    fmu.setupExperiment(startTime=0.0)
-    fmu.enterInitializationMode()
+    if fmi3:
+        fmu.enterInitializationMode(startTime=0.0)
+    else:
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
     fmu.exitInitializationMode()
     for k in range(steps):
         fmu.doStep(currentCommunicationPoint=k * 1e-3, communicationStepSize=1e-3)
@@ -173,8 +180,11 @@ def soak_leak(args: argparse.Namespace) -> None:
     from fmpy import extract, read_model_description
 
     fmu_dir = Path(args.fmu_dir) if args.fmu_dir else REPO / "fmus"
+    if args.fmi == 3 and (fmu_dir / "fmi3").is_dir():
+        fmu_dir = fmu_dir / "fmi3"  # where cranefmu build writes them
     names = ("CraneTrajectory", "CranePlant", "CraneController", "Drive")
-    print(f"leak: instantiate, initialise, {args.leak_steps} steps, terminate, free; "
+    print(f"leak (FMI {args.fmi}.0): instantiate, initialise, {args.leak_steps} steps, "
+          "terminate, free; "
           f"{args.warmup} warm-up + {args.cycles} cycles per FMU, FMUs from {fmu_dir}")
     with tempfile.TemporaryDirectory(prefix="cranefmu_soak_") as tmp:
         for name in names:
@@ -250,6 +260,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--cycles", type=int, default=200, help="instantiate/free cycles per FMU")
     p.add_argument("--warmup", type=int, default=10, help="warm-up cycles per FMU")
     p.add_argument("--leak-steps", type=int, default=10, help="doStep calls per cycle")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="leak mode: the FMI 2.0 or the FMI 3.0 FMUs")
     p.add_argument("--tracemalloc", action="store_true",
                    help="leak mode: also trace Python-level allocations")
     p.add_argument("--runs", type=int, default=50, help="master runs in runs mode")

@@ -62,54 +62,10 @@ struct Guard {
     fmi2Status last_step;
 };
 
-/* Parked instances: fmi2FreeInstance resets pythonfmu's instance (a fresh Python object,
- * as fmi2Reset) and keeps it for the next fmi2Instantiate with the same resource location.
- * pythonfmu's fmi2Instantiate leaks about 5 kB per call (measured: RSS per
- * instantiate/free cycle without unloading, scripts/soak.py --mode leak); its fmi2Reset
- * 0.2 kB. */
-#define POOL_MAX 4
-static Wrapper *pool[POOL_MAX];
-static char *pool_resources[POOL_MAX];
-static pthread_mutex_t pool_lock = PTHREAD_MUTEX_INITIALIZER;
-
-static Wrapper *pool_take(const char *resourceLocation) {
-    Wrapper *w = NULL;
-    pthread_mutex_lock(&pool_lock);
-    for (int i = 0; i < POOL_MAX && w == NULL; ++i)
-        if (pool[i] != NULL && pool_resources[i] != NULL &&
-            strcmp(pool_resources[i], resourceLocation) == 0) {
-            w = pool[i];
-            pool[i] = NULL;
-            free(pool_resources[i]);
-            pool_resources[i] = NULL;
-        }
-    pthread_mutex_unlock(&pool_lock);
-    return w;
-}
-
-/* Parks w (its guard already released); 0 if the pool is full or the reset failed. */
-static int pool_put(Wrapper *w, const char *resourceLocation) {
-    if (resourceLocation == NULL || p_fmi2Reset == NULL) return 0;
-    char *res = strdup(resourceLocation);
-    if (res == NULL) return 0;
-    int slot = -1;
-    pthread_mutex_lock(&pool_lock);
-    for (int i = 0; i < POOL_MAX && slot < 0; ++i)
-        if (pool[i] == NULL) slot = i, pool[i] = w; /* reserved */
-    pthread_mutex_unlock(&pool_lock);
-    if (slot < 0 || ((fmi2Status (*)(fmi2Component))p_fmi2Reset)(w->inner) != fmi2OK) {
-        if (slot >= 0) {
-            pthread_mutex_lock(&pool_lock);
-            pool[slot] = NULL;
-            pthread_mutex_unlock(&pool_lock);
-        }
-        free(res);
-        return 0;
-    }
-    pthread_mutex_lock(&pool_lock);
-    pool_resources[slot] = res;
-    pthread_mutex_unlock(&pool_lock);
-    return 1;
+/* pool_put's reset of a parked instance (guard_common.c); nonzero on success. */
+static int reset_inner(void *w) {
+    return p_fmi2Reset != NULL &&
+           ((fmi2Status (*)(fmi2Component))p_fmi2Reset)(((Wrapper *)w)->inner) == fmi2OK;
 }
 
 /* An FMU state as the host sees it: pythonfmu's state plus the wrapper's own. */
@@ -160,15 +116,8 @@ static const char *guard_filter(Wrapper *w, fmi2Status status, const char *categ
                                 const char *text, char *buf, size_t bufsize) {
     struct Guard *g = w->g;
     if (g == NULL) return NULL; /* parked (being reset for the pool): nobody listens */
-    static const char fatal_py[] = "Fatal py exception encountered";
-    if (strncmp(text, fatal_py, sizeof fatal_py - 1) == 0) {
-        /* pythonfmu's report of an exception: the model has said why already. */
-        if (g->call_errors > 0) return NULL;
-        const char *nl = strchr(text, '\n');
-        snprintf(buf, bufsize, "%s: the model failed (internal error): %s",
-                 g->fn ? g->fn : "fmi2", nl ? nl + 1 : text);
-        return buf;
-    }
+    if (py_exception_report(text, g->call_errors, g->fn, buf, bufsize))
+        return buf[0] ? buf : NULL;
     if (status >= fmi2Error) return text;
     if (!g->logging_on) return NULL;
     if (!g->any_cat) return text;

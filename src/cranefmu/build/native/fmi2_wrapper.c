@@ -247,7 +247,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
             fprintf(stderr, "%s\n", why);
         return NULL;
     }
-    Wrapper *w = pool_take(resourceLocation); /* a parked instance, reset when freed */
+    Wrapper *w = (Wrapper *)pool_take(resourceLocation); /* parked, reset when freed */
     int parked = w != NULL;
     if (w == NULL) w = calloc(1, sizeof *w);
     if (w == NULL) {
@@ -279,7 +279,14 @@ EXPORT void fmi2FreeInstance(fmi2Component c) {
     live_remove(&live_instances, w);
     struct Guard *g = w->g;
     w->g = NULL;
-    int parked = pool_put(w, g->resources);
+    if (g->state == ST_FATAL) {
+        /* The failed fmi2Reset left pythonfmu's instance half-released (its exception path
+         * drops references it does not own); its destructor would release them again. */
+        guard_free(g);
+        free(w);
+        return;
+    }
+    int parked = pool_put(w, g->resources, reset_inner);
     guard_free(g);
     if (parked) return;
     if (p_fmi2FreeInstance != NULL) ((void (*)(fmi2Component))p_fmi2FreeInstance)(w->inner);

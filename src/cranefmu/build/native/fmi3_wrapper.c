@@ -153,8 +153,10 @@ typedef struct {
     size_t n_categories; /* 0: every category */
     char **categories;
     char *token;         /* instantiationToken: the GUID in serialized states */
+    char *resources;     /* resourcePath: the key the instance is parked under when freed */
     int state, logging_on;
     int call_errors;     /* error messages passed to the host during the current call */
+    const char *fn;      /* the FMI function being called (for the inner library's messages) */
     double time, t_stop;
     int stop_defined;
 } Wrapper;
@@ -176,12 +178,12 @@ static void free_categories(Wrapper *w) {
     w->n_categories = 0;
 }
 
-/* Passes a message on: errors always (one per call: later ones of the same failure are
- * pythonfmu3's repetitions), others only with logging on and in a chosen category. */
+/* Passes a message on: errors always (and counted), others only with logging on and in a
+ * chosen category. */
 static void emit(Wrapper *w, fmi3Status status, const char *category, const char *message) {
     if (w == NULL || w->log == NULL) return;
     if (status >= fmi3Error) {
-        if (w->call_errors++ > 0) return;
+        w->call_errors++;
     } else {
         if (!w->logging_on) return;
         if (w->n_categories > 0) {
@@ -216,12 +218,18 @@ static const char *exception_text(const char *m) {
 
 static void own_logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category,
                        fmi3String message) {
+    Wrapper *w = (Wrapper *)env;
+    if (w == NULL || w->log == NULL) return; /* parked (being reset for the pool) */
+    char reworded[2048];
+    if (py_exception_report(message, w->call_errors, w->fn, reworded, sizeof reworded)) {
+        if (reworded[0] != '\0') emit(w, fmi3Error, "logStatusError", reworded);
+        return;
+    }
     fmi3Status mapped = map_status(status);
     /* pythonfmu3 logs exceptions with an empty category; name the one a host filters on. */
     if (category == NULL || category[0] == '\0')
         category = mapped == fmi3Error ? "logStatusError" : "logAll";
-    emit((Wrapper *)env, mapped, category,
-         mapped >= fmi3Error ? exception_text(message) : message);
+    emit(w, mapped, category, mapped >= fmi3Error ? exception_text(message) : message);
 }
 
 /* Refuses a call: one message "<fn>: <text>" with status error; returns fmi3Error. */
@@ -240,6 +248,7 @@ static fmi3Status refuse(Wrapper *w, const char *fn, const char *fmt, ...) {
 /* Whether fn may be called in w's state; fmi3OK or the refusal's status (one message). */
 static fmi3Status check_state(Wrapper *w, const char *fn, unsigned allowed) {
     w->call_errors = 0;
+    w->fn = fn;
     if (w->state == S3_FATAL) {
         char text[512];
         snprintf(text, sizeof text, "%s: not allowed after fmi3Fatal; the instance is "
@@ -287,6 +296,11 @@ static fmi3Status no_such_variables(fmi3Instance instance, const char *function,
                   "variables only)", type);
 }
 
+/* pool_put's reset of a parked instance (guard_common.c); nonzero on success. */
+static int reset_inner(void *w) {
+    return p_fmi3Reset(((Wrapper *)w)->inner) == fmi3OK;
+}
+
 EXPORT const char *fmi3GetVersion(void) { return fmi3Version; }
 
 EXPORT fmi3Instance fmi3InstantiateCoSimulation(
@@ -317,28 +331,40 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(
         if (logMessage != NULL) logMessage(instanceEnvironment, fmi3Error, "logStatusError", why);
         return NULL;
     }
-    Wrapper *w = calloc(1, sizeof *w);
+    /* A parked instance (reset when freed; the same struct: the inner instance logs to it),
+     * or a new one. */
+    Wrapper *w = (Wrapper *)pool_take(resourcePath);
+    int parked = w != NULL;
+    if (!parked) w = calloc(1, sizeof *w);
     if (w == NULL) return NULL;
+    fmi3Instance inner = w->inner;
+    char *resources = w->resources;
+    free(w->token);
+    memset(w, 0, sizeof *w);
+    w->inner = inner;
+    w->resources = parked ? resources : (resourcePath ? strdup(resourcePath) : NULL);
     w->env = instanceEnvironment;
     w->log = logMessage;
     w->logging_on = loggingOn != 0;
     w->state = S3_INSTANTIATED;
-    w->token = strdup(instantiationToken ? instantiationToken : "");
+    w->token = strdup(instantiationToken);
     /* Event mode and intermediate updates are not offered (hasEventMode="false"). */
     (void)eventModeUsed;
     (void)intermediateUpdate;
-    w->inner = p_fmi3InstantiateCoSimulation(
-        instanceName, instantiationToken, resourcePath, visible, fmi3True, fmi3False,
-        earlyReturnAllowed, requiredIntermediateVariables, nRequiredIntermediateVariables, w,
-        own_logger, NULL);
+    if (!parked)
+        w->inner = p_fmi3InstantiateCoSimulation(
+            instanceName, instantiationToken, resourcePath, visible, fmi3True, fmi3False,
+            earlyReturnAllowed, requiredIntermediateVariables, nRequiredIntermediateVariables,
+            w, own_logger, NULL);
     if (w->inner == NULL || w->token == NULL) {
         if (w->inner != NULL) p_fmi3FreeInstance(w->inner);
         free(w->token);
+        free(w->resources);
         free(w);
         return NULL;
     }
     /* The inner library logs everything; emit decides what the host sees. */
-    (void)p_fmi3SetDebugLogging(w->inner, fmi3True, 0, NULL);
+    if (!parked) (void)p_fmi3SetDebugLogging(w->inner, fmi3True, 0, NULL);
     live_add(&live_instances, w);
     if (loggingOn && logMessage != NULL && python_info[0] != '\0')
         logMessage(instanceEnvironment, fmi3OK, "logAll", python_info);
@@ -374,9 +400,16 @@ EXPORT void fmi3FreeInstance(fmi3Instance instance) {
     Wrapper *w = live3(instance);
     if (w == NULL) return;
     live_remove(&live_instances, w);
-    p_fmi3FreeInstance(w->inner);
     free_categories(w);
+    w->log = NULL; /* nobody listens any more (messages of the reset below are dropped) */
+    /* After a failed fmi3Reset pythonfmu3's instance is half-released (its exception path
+     * drops references it does not own); its destructor would release them again. */
+    if (w->state != S3_FATAL) {
+        if (pool_put(w, w->resources, reset_inner)) return; /* parked */
+        p_fmi3FreeInstance(w->inner);
+    }
     free(w->token);
+    free(w->resources);
     free(w);
 }
 

@@ -50,6 +50,59 @@ static void live_remove(Node **list, const void *p) {
     pthread_mutex_unlock(&live_lock);
 }
 
+/* Parked instances: fmi2FreeInstance / fmi3FreeInstance reset the library's instance (a
+ * fresh Python object, as fmi2Reset / fmi3Reset) and keep it for the next instantiation with
+ * the same resource location. pythonfmu's fmi2Instantiate leaks about 5 kB per call and
+ * pythonfmu3's fmi3InstantiateCoSimulation about 3 kB (measured: RSS per instantiate/free
+ * cycle, scripts/soak.py --mode leak [--fmi 3]); a reset 0.2 kB. The entries are the
+ * wrappers' own instance structs (void *: each wrapper has its own). */
+#define POOL_MAX 4
+static void *pool[POOL_MAX];
+static char *pool_keys[POOL_MAX];
+static pthread_mutex_t pool_lock = PTHREAD_MUTEX_INITIALIZER;
+
+/* A parked instance parked under key (the resource location), or NULL. */
+static void *pool_take(const char *key) {
+    void *w = NULL;
+    if (key == NULL) return NULL;
+    pthread_mutex_lock(&pool_lock);
+    for (int i = 0; i < POOL_MAX && w == NULL; ++i)
+        if (pool[i] != NULL && pool_keys[i] != NULL && strcmp(pool_keys[i], key) == 0) {
+            w = pool[i];
+            pool[i] = NULL;
+            free(pool_keys[i]);
+            pool_keys[i] = NULL;
+        }
+    pthread_mutex_unlock(&pool_lock);
+    return w;
+}
+
+/* Parks w under key after reset(w) succeeded (nonzero); 0 if the pool is full, the reset
+ * failed or there is no key: the caller frees w then. */
+static int pool_put(void *w, const char *key, int (*reset)(void *)) {
+    if (key == NULL) return 0;
+    char *k = strdup(key);
+    if (k == NULL) return 0;
+    int slot = -1;
+    pthread_mutex_lock(&pool_lock);
+    for (int i = 0; i < POOL_MAX && slot < 0; ++i)
+        if (pool[i] == NULL) slot = i, pool[i] = w; /* reserved; pool_take skips a NULL key */
+    pthread_mutex_unlock(&pool_lock);
+    if (slot < 0 || !reset(w)) {
+        if (slot >= 0) {
+            pthread_mutex_lock(&pool_lock);
+            pool[slot] = NULL;
+            pthread_mutex_unlock(&pool_lock);
+        }
+        free(k);
+        return 0;
+    }
+    pthread_mutex_lock(&pool_lock);
+    pool_keys[slot] = k;
+    pthread_mutex_unlock(&pool_lock);
+    return 1;
+}
+
 /* The text with '%' doubled (malloc'd, NULL without memory): hosts get finished text as
  * the format with no arguments, which printf-style hosts print right and hosts that cannot
  * read variable arguments (ctypes callbacks such as fmpy's) still get whole. */
@@ -65,6 +118,26 @@ static char *escape_percent(const char *text) {
     }
     *q = '\0';
     return escaped;
+}
+
+/* pythonfmu's and pythonfmu3's own report of a Python exception that reached their C layer
+ * ("Fatal py exception encountered: [<method>] <C-API call>\n<repr of the exception, or
+ * 'unknown error'>"), logged after whatever the model logged about the failure. The model's
+ * refusals have said why already (one message per failure: the report is dropped then);
+ * otherwise the report is the only word on an unexpected exception (a bug) and is passed on
+ * reworded as "<function>: the model failed (internal error): <what>". Returns whether text is
+ * such a report; if so and the model has not spoken (model_errors == 0), the message for the
+ * host is in buf. */
+static int py_exception_report(const char *text, int model_errors, const char *fn, char *buf,
+                               size_t bufsize) {
+    static const char report[] = "Fatal py exception encountered";
+    if (text == NULL || strncmp(text, report, sizeof report - 1) != 0) return 0;
+    buf[0] = '\0';
+    if (model_errors > 0) return 1;
+    const char *nl = strchr(text, '\n');
+    snprintf(buf, bufsize, "%s: the model failed (internal error): %s", fn ? fn : "?",
+             nl ? nl + 1 : text);
+    return 1;
 }
 
 /* Serialized state: header (little-endian, as the Linux targets) then pythonfmu's payload. */
