@@ -60,6 +60,8 @@ struct Guard {
     double t_start, t_stop, time;
     int stop_defined;
     fmi2Status last_step;
+    int holding;       /* in fmi2Reset: pythonfmu's exception report goes to held */
+    char held[1024];
 };
 
 /* pool_put's reset of a parked instance (guard_common.c); nonzero on success. */
@@ -116,8 +118,9 @@ static const char *guard_filter(Wrapper *w, fmi2Status status, const char *categ
                                 const char *text, char *buf, size_t bufsize) {
     struct Guard *g = w->g;
     if (g == NULL) return NULL; /* parked (being reset for the pool): nobody listens */
-    if (py_exception_report(text, g->call_errors, g->fn, buf, bufsize))
-        return buf[0] ? buf : NULL;
+    const char *passed = inner_text(text, g->fn, g->call_errors, g->holding ? g->held : NULL,
+                                    sizeof g->held, buf, bufsize);
+    if (passed != text) return passed;
     if (status >= fmi2Error) return text;
     if (!g->logging_on) return NULL;
     if (!g->any_cat) return text;
@@ -393,7 +396,10 @@ EXPORT fmi2Status fmi2Terminate(fmi2Component c) {
 
 EXPORT fmi2Status fmi2Reset(fmi2Component c) {
     GUARD("fmi2Reset", IN_ANY_BUT_FATAL)
+    w->g->holding = 1;
+    w->g->held[0] = '\0';
     fmi2Status s = forwarded(w, ((st0_t)p_fmi2Reset)(w->inner));
+    w->g->holding = 0;
     if (s <= fmi2Warning) {
         w->g->state = ST_INSTANTIATED;
         w->g->t_start = w->g->time = w->g->t_stop = 0.0;
@@ -402,8 +408,11 @@ EXPORT fmi2Status fmi2Reset(fmi2Component c) {
     }
     /* The Python object could not be re-created: nothing left to continue with. */
     w->g->state = ST_FATAL;
-    send_log(w, fmi2Fatal, "logStatusFatal",
-             "fmi2Reset: the model could not be re-created; only fmi2FreeInstance remains");
+    char text[1400];
+    snprintf(text, sizeof text, "fmi2Reset: the model could not be re-created (%s); the "
+             "instance is unusable, only fmi2FreeInstance remains",
+             w->g->held[0] ? w->g->held : "see the message before");
+    send_log(w, fmi2Fatal, "logStatusFatal", text);
     return fmi2Fatal;
 }
 

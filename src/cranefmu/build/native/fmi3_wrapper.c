@@ -157,6 +157,8 @@ typedef struct {
     int state, logging_on;
     int call_errors;     /* error messages passed to the host during the current call */
     const char *fn;      /* the FMI function being called (for the inner library's messages) */
+    int holding;         /* in fmi3Reset: pythonfmu3's exception report goes to held */
+    char held[1024];
     double time, t_stop;
     int stop_defined;
 } Wrapper;
@@ -221,8 +223,11 @@ static void own_logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3Strin
     Wrapper *w = (Wrapper *)env;
     if (w == NULL || w->log == NULL) return; /* parked (being reset for the pool) */
     char reworded[2048];
-    if (py_exception_report(message, w->call_errors, w->fn, reworded, sizeof reworded)) {
-        if (reworded[0] != '\0') emit(w, fmi3Error, "logStatusError", reworded);
+    const char *passed = inner_text(message, w->fn, w->call_errors,
+                                    w->holding ? w->held : NULL, sizeof w->held, reworded,
+                                    sizeof reworded);
+    if (passed != message) {
+        if (passed != NULL) emit(w, fmi3Error, "logStatusError", passed);
         return;
     }
     fmi3Status mapped = map_status(status);
@@ -478,7 +483,10 @@ EXPORT fmi3Status fmi3Terminate(fmi3Instance instance) {
 
 EXPORT fmi3Status fmi3Reset(fmi3Instance instance) {
     GUARD("fmi3Reset", IN_ANY)
+    w->holding = 1;
+    w->held[0] = '\0';
     fmi3Status s = forwarded(w, p_fmi3Reset(w->inner));
+    w->holding = 0;
     if (s <= fmi3Warning) {
         w->state = S3_INSTANTIATED;
         w->time = w->t_stop = 0.0;
@@ -486,8 +494,11 @@ EXPORT fmi3Status fmi3Reset(fmi3Instance instance) {
         return s;
     }
     w->state = S3_FATAL;
-    emit(w, fmi3Fatal, "logStatusFatal",
-         "fmi3Reset: the model could not be re-created; only fmi3FreeInstance remains");
+    char text[1400];
+    snprintf(text, sizeof text, "fmi3Reset: the model could not be re-created (%s); the "
+             "instance is unusable, only fmi3FreeInstance remains",
+             w->held[0] ? w->held : "see the message before");
+    emit(w, fmi3Fatal, "logStatusFatal", text);
     return fmi3Fatal;
 }
 

@@ -122,22 +122,34 @@ static char *escape_percent(const char *text) {
 
 /* pythonfmu's and pythonfmu3's own report of a Python exception that reached their C layer
  * ("Fatal py exception encountered: [<method>] <C-API call>\n<repr of the exception, or
- * 'unknown error'>"), logged after whatever the model logged about the failure. The model's
- * refusals have said why already (one message per failure: the report is dropped then);
- * otherwise the report is the only word on an unexpected exception (a bug) and is passed on
- * reworded as "<function>: the model failed (internal error): <what>". Returns whether text is
- * such a report; if so and the model has not spoken (model_errors == 0), the message for the
- * host is in buf. */
-static int py_exception_report(const char *text, int model_errors, const char *fn, char *buf,
-                               size_t bufsize) {
+ * 'unknown error'>"), logged after whatever the model logged about the failure: the part
+ * after the first line, or NULL for any other message. The model's refusals have said why
+ * already (one message per failure: the wrappers drop the report then); otherwise the report
+ * is the only word on an unexpected exception (a bug) and the wrappers pass it on as
+ * "<function>: the model failed (internal error): <what>" (or, in a failed reset, as part of
+ * the fatal message). */
+static const char *py_exception_what(const char *text) {
     static const char report[] = "Fatal py exception encountered";
-    if (text == NULL || strncmp(text, report, sizeof report - 1) != 0) return 0;
-    buf[0] = '\0';
-    if (model_errors > 0) return 1;
+    if (text == NULL || strncmp(text, report, sizeof report - 1) != 0) return NULL;
     const char *nl = strchr(text, '\n');
-    snprintf(buf, bufsize, "%s: the model failed (internal error): %s", fn ? fn : "?",
-             nl ? nl + 1 : text);
-    return 1;
+    return nl ? nl + 1 : text;
+}
+
+/* What a wrapper passes on for the inner library's message text (fn: the FMI function being
+ * called, model_errors: error messages sent during the call so far, held: where a failed
+ * reset keeps the report for its fatal message, or NULL): text itself, the reworded report in
+ * buf, or NULL to drop it. */
+static const char *inner_text(const char *text, const char *fn, int model_errors, char *held,
+                              size_t heldsize, char *buf, size_t bufsize) {
+    const char *what = py_exception_what(text);
+    if (what == NULL) return text;
+    if (model_errors > 0) return NULL;
+    if (held != NULL) {
+        snprintf(held, heldsize, "%s", what);
+        return NULL;
+    }
+    snprintf(buf, bufsize, "%s: the model failed (internal error): %s", fn ? fn : "?", what);
+    return buf;
 }
 
 /* Serialized state: header (little-endian, as the Linux targets) then pythonfmu's payload. */
