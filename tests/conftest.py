@@ -65,6 +65,16 @@ def fmu_extracted(fmu_paths: dict[str, Path],
     return {name: Path(extract(str(p), str(root / name))) for name, p in fmu_paths.items()}
 
 
+@pytest.fixture(scope="session")
+def fmu3_extracted(fmu3_paths: dict[str, Path],
+                   tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Model name -> folder with its FMI 3.0 FMU extracted (once per session)."""
+    from fmpy import extract
+
+    root = tmp_path_factory.mktemp("extracted3")
+    return {name: Path(extract(str(p), str(root / name))) for name, p in fmu3_paths.items()}
+
+
 class FmuInstance:
     """One FMU instance opened through fmpy, addressed by variable name.
 

@@ -148,8 +148,11 @@ class Driver:
         if op == "set_state":
             return self.call("set_state", self.slots[req["slot"]]), None
         if op == "free_state":
-            st = self.slots.pop(req["slot"])
-            return self.call("free_state", C.byref(st)), None
+            st = self.slots[req["slot"]]
+            s = self.call("free_state", C.byref(st))
+            if s == 0:
+                del self.slots[req["slot"]]
+            return s, None
         if op == "serialize":
             size = sz()
             s = self.call("ser_size", self.slots[req["slot"]], C.byref(size))

@@ -1,19 +1,27 @@
-"""Property-based FMI 2.0 conformance: random call sequences with random arguments.
+"""Property-based FMI 2.0 and FMI 3.0 conformance: random call sequences, random arguments.
 
-A hypothesis ``RuleBasedStateMachine`` per FMU sends raw FMI calls to a child process
-(tests/fmi_driver.py, ctypes straight onto the Linux binary) and predicts every status from
-its own model of FMI 2.0.4's co-simulation state machine (section 4.2.4: which function in
-which state, which variable may be set in which state) and of the documented refusals
-(docs/using-the-fmus.md): unknown value references, wrong types, NULL arrays, non-finite or
-negative times, step sizes <= 0, a doStep that does not start where the last ended, calls on
-a freed instance, garbage / bit-flipped / truncated serialized states, NaN or out-of-range
-parameters and inputs (refused at exitInitializationMode or doStep by the model).
+A hypothesis ``RuleBasedStateMachine`` per FMU and FMI version sends raw FMI calls to a
+child process (tests/fmi_driver.py, ctypes straight onto the Linux binary) and predicts
+every status from its own model of the co-simulation state machine (FMI 2.0.4 section
+4.2.4, FMI 3.0 section 4.2 without event mode: which function in which state, which
+variable may be set in which state) and of the documented refusals (docs/using-the-fmus.md):
+unknown value references, wrong types, NULL arrays, non-finite or negative times, step
+sizes <= 0, a doStep that does not start where the last ended, calls on a freed instance,
+calls after Terminate and after a fatal error (a reset whose model cannot be re-created:
+then every call but free is refused with fmi2Fatal/fmi3Fatal), garbage / bit-flipped /
+truncated serialized states and intact ones of another FMU or format version, NaN or
+out-of-range parameters and inputs (refused at exitInitializationMode or doStep by the
+model).
 
 Asserted for every call: no crash (the child answers), the predicted status, exactly one
-error message with an error status (none otherwise, none for a freed instance, which has no
-logger) whatever loggingOn says, and no Python exception text. At the end of every sequence
-the same child runs a clean simulation in a fresh instance, which must be bit-identical to
-the one of a child that never saw the abuse.
+error message with an error or fatal status (none otherwise, none for a freed instance,
+which has no logger) whatever loggingOn says, and no Python exception text. At the end of
+every sequence the same child runs a clean simulation in a fresh instance, which must be
+bit-identical to the one of a child that never saw the abuse.
+
+The FMUs have parameters (fixed), inputs, outputs, FMI 3.0's independent variable and
+String parameters; no locals, constants or calculated parameters, so those refusals are
+exercised by tests/test_c_host.py's guard tests only where a table has them.
 """
 
 from __future__ import annotations
@@ -41,16 +49,38 @@ from hypothesis.stateful import (
 
 DRIVER = Path(__file__).resolve().parent / "fmi_driver.py"
 MODELS = ("CranePlant", "CraneController", "CraneTrajectory", "Drive")
-INSTANTIATED, INIT, STEP_COMPLETE, STEP_FAILED, TERMINATED, ERROR = (
-    "instantiated", "initializationMode", "stepComplete", "stepFailed", "terminated", "error")
-ANY = {INSTANTIATED, INIT, STEP_COMPLETE, STEP_FAILED, TERMINATED, ERROR}
+INSTANTIATED, INIT, STEP, STEP_FAILED, TERMINATED, ERROR, FATAL = (
+    "instantiated", "initializationMode", "step", "stepFailed", "terminated", "error",
+    "fatal")
+ANY = {INSTANTIATED, INIT, STEP, STEP_FAILED, TERMINATED, ERROR}
 GET_OK = ANY - {INSTANTIATED}
-SET_OK = {INSTANTIATED, INIT, STEP_COMPLETE}
 CATEGORIES = ("logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal",
               "logAll")
 UNKNOWN_VR = 99999
 CLEAN_STEPS = 8
-FORBIDDEN_TEXT = ("py exception", "PyObject", "Traceback", "KeyError")
+FORBIDDEN_TEXT = ("py exception", "PyObject", "Traceback", "KeyError", "unknown error")
+
+
+@dataclass(frozen=True)
+class Fmi:
+    """What differs between the FMI versions in the model of the state machine."""
+
+    version: int
+    #: States in which variables may be set (FMI 3.0 also after a failed step: inputs).
+    set_ok: frozenset[str]
+    #: Type letters of the driver that have no variable in these FMUs.
+    other_types: tuple[str, ...]
+    #: Whether fmi*SetDebugLogging refuses categories the modelDescription does not list.
+    checks_categories: bool
+
+    @property
+    def prefix(self) -> str:
+        return f"fmi{self.version}"
+
+
+FMI2 = Fmi(2, frozenset({INSTANTIATED, INIT, STEP}), ("I", "B"), True)
+FMI3 = Fmi(3, frozenset({INSTANTIATED, INIT, STEP, STEP_FAILED}), ("I", "L", "U", "B", "F"),
+           False)
 
 
 @dataclass(frozen=True)
@@ -67,11 +97,17 @@ class Variable:
 
 
 def variables(unzipped: Path) -> tuple[list[Variable], float]:
+    """The variables of an FMI 2.0 or 3.0 modelDescription (Real/Float64 "R", String "S")
+    and the default step size."""
     root = ET.parse(unzipped / "modelDescription.xml").getroot()
+    if root.get("fmiVersion", "").startswith("3"):
+        elements = [(el, el) for el in root.find("ModelVariables")]
+    else:
+        elements = [(sv, next(e for e in sv if e.tag in ("Real", "String")))
+                    for sv in root.iter("ScalarVariable")]
     out = []
-    for sv in root.iter("ScalarVariable"):
-        el = next(e for e in sv if e.tag in ("Real", "String"))
-        kind = "R" if el.tag == "Real" else "S"
+    for sv, el in elements:
+        kind = "S" if el.tag == "String" else "R"
         start = el.get("start")
         out.append(Variable(
             int(sv.get("valueReference")), sv.get("name"), kind,
@@ -142,17 +178,32 @@ def clean_run(child: Child, unzipped: Path, h: float) -> Any:
     return res["value"]
 
 
-def reference_run(name: str, unzipped: Path, h: float) -> Any:
+def reference_run(unzipped: Path, h: float) -> Any:
     """The clean run in a child that sees nothing else (once per FMU, step and session)."""
-    if (name, h) not in _REFERENCE:
+    if (str(unzipped), h) not in _REFERENCE:
         child = Child(unzipped)
         value = clean_run(child, unzipped, h)
         assert child.close() == 0
-        _REFERENCE[name, h] = value
-    return _REFERENCE[name, h]
+        _REFERENCE[str(unzipped), h] = value
+    return _REFERENCE[str(unzipped), h]
 
 
-def machine_for(name: str, unzipped: Path) -> type[RuleBasedStateMachine]:
+def experiment_ok(t0: float, tol_def: bool, tol: float, stop_def: bool, stop: float) -> bool:
+    """Whether fmi2SetupExperiment / fmi3EnterInitializationMode accept these arguments."""
+    return (math.isfinite(t0) and t0 >= 0 and (not tol_def or (math.isfinite(tol) and tol > 0))
+            and (not stop_def or (math.isfinite(stop) and stop >= t0)))
+
+
+#: Arguments of fmi2SetupExperiment / fmi3EnterInitializationMode, mostly valid ones (else
+#: few sequences get to stepping).
+EXPERIMENT = {"t0": st.sampled_from([0.0, 0.0, 0.0, 0.5, -1.0, math.nan, math.inf]),
+              "stop_def": st.booleans(),
+              "stop_delta": st.sampled_from([1.0, 1.0, 1.0, -0.5, math.nan]),
+              "tol_def": st.booleans(),
+              "tol": st.sampled_from([1e-6, 1e-6, 1e-6, 0.0, -1.0, math.nan])}
+
+
+def machine_for(fmi: Fmi, unzipped: Path) -> type[RuleBasedStateMachine]:
     all_vars, h0 = variables(unzipped)
     by_vr = {v.vr: v for v in all_vars}
     reals = [v for v in all_vars if v.type == "R"]
@@ -177,12 +228,16 @@ def machine_for(name: str, unzipped: Path) -> type[RuleBasedStateMachine]:
 
         # -- helpers ----------------------------------------------------------------
         def call(self, expected: int, **req: Any) -> dict[str, Any]:
+            fatal = self.alive and self.m.state == FATAL and req["op"] != "free"
+            if fatal:
+                expected = 4  # every call but free, whatever its arguments
             res = self.child(**req)
             assert res["status"] == expected, (req, self.m, res)
-            errors = [m for s, _c, m in res["log"] if s >= 3]
+            errors = [(s, m) for s, _c, m in res["log"] if s >= 3]
             if expected >= 3 and self.alive:
                 assert len(errors) == 1, (req, res["log"])
-                assert errors[0].startswith("fmi2"), errors
+                assert errors[0][1].startswith(fmi.prefix), errors
+                assert errors[0][0] == expected, errors  # fatal with fmiXFatal
             elif expected < 3:
                 assert not errors, (req, res["log"])
             text = " ".join(m for _s, _c, m in res["log"])
@@ -191,10 +246,10 @@ def machine_for(name: str, unzipped: Path) -> type[RuleBasedStateMachine]:
                 assert all(s >= 3 for s, _c, _m in res["log"]), res["log"]
             return res
 
-        def allowed(self, states: set[str]) -> bool:
+        def allowed(self, states: set[str] | frozenset[str]) -> bool:
             return self.alive and self.m.state in states
 
-        def status_in(self, states: set[str]) -> int:
+        def status_in(self, states: set[str] | frozenset[str]) -> int:
             return 0 if self.allowed(states) else 3
 
         def new_id(self) -> int:
@@ -204,16 +259,13 @@ def machine_for(name: str, unzipped: Path) -> type[RuleBasedStateMachine]:
         # -- rules ------------------------------------------------------------------
         @initialize(logging=st.booleans())
         def start(self, logging: bool) -> None:
-            self.alive = True
-            self.call(0, op="instantiate", logging=logging)
-            self.m = Model(logging=logging)
+            self.instantiate(logging)
 
         @precondition(lambda self: not self.alive)
         @rule(logging=st.booleans())
         def instantiate(self, logging: bool) -> None:
-            self.alive = True
+            self.alive, self.m = True, Model(logging=logging)
             self.call(0, op="instantiate", logging=logging)
-            self.m = Model(logging=logging)
 
         @precondition(lambda self: self.alive)
         @rule()
@@ -222,27 +274,43 @@ def machine_for(name: str, unzipped: Path) -> type[RuleBasedStateMachine]:
             self.alive = False
             self.slots.clear()  # their pointers are not reused by this test
 
-        @rule(t0=st.sampled_from([0.0, 0.5, -1.0, math.nan, math.inf]),
-              stop_def=st.booleans(), stop_delta=st.sampled_from([1.0, -0.5, math.nan]),
-              tol_def=st.booleans(), tol=st.sampled_from([1e-6, 0.0, -1.0, math.nan]))
+        @precondition(lambda self: fmi.version == 2)
+        @rule(**EXPERIMENT)
         def setup(self, t0: float, stop_def: bool, stop_delta: float, tol_def: bool,
                   tol: float) -> None:
             stop = t0 + stop_delta
-            ok = (self.allowed({INSTANTIATED}) and math.isfinite(t0) and t0 >= 0
-                  and (not tol_def or (math.isfinite(tol) and tol > 0))
-                  and (not stop_def or (math.isfinite(stop) and stop >= t0)))
+            ok = self.allowed({INSTANTIATED}) and experiment_ok(t0, tol_def, tol, stop_def, stop)
             self.call(0 if ok else 3, op="setup", tol_def=tol_def, tol=tol, t0=t0,
                       stop_def=stop_def, stop=stop)
             if ok:
                 self.m.t0, self.m.time = t0, t0
                 self.m.stop = stop if stop_def else None
 
-        @rule()
-        def enter(self) -> None:
-            ok = self.allowed({INSTANTIATED})
-            self.call(0 if ok else 3, op="enter")
+        @rule(**EXPERIMENT)
+        def enter(self, t0: float, stop_def: bool, stop_delta: float, tol_def: bool,
+                  tol: float) -> None:
+            """FMI 2.0: the arguments went to setup; FMI 3.0 checks them here."""
+            stop = t0 + stop_delta
+            ok = self.allowed({INSTANTIATED}) and (
+                fmi.version == 2 or experiment_ok(t0, tol_def, tol, stop_def, stop))
+            self.call(0 if ok else 3, op="enter", tol_def=tol_def, tol=tol, t0=t0,
+                      stop_def=stop_def, stop=stop)
             if ok:
                 self.m.state = INIT
+                if fmi.version == 3:
+                    self.m.t0, self.m.time = t0, t0
+                    self.m.stop = stop if stop_def else None
+
+        @precondition(lambda self: self.allowed({INSTANTIATED}))
+        @rule(t0=st.sampled_from([0.0, 0.25]), n=st.integers(0, 3))
+        def to_step_mode(self, t0: float, n: int) -> None:
+            """Set-up, initialisation and n steps with valid arguments in one rule
+            (otherwise few sequences get to stepping)."""
+            if fmi.version == 2:
+                self.setup(t0, False, 0.0, False, 0.0)
+            self.enter(t0, False, 0.0, False, 0.0)
+            self.exit()
+            self.valid_steps(n)
 
         @rule()
         def exit(self) -> None:
@@ -253,16 +321,16 @@ def machine_for(name: str, unzipped: Path) -> type[RuleBasedStateMachine]:
                 self.m.state = ERROR
             else:
                 self.call(0, op="exit")
-                self.m.state, self.m.time = STEP_COMPLETE, self.m.t0
+                self.m.state, self.m.time = STEP, self.m.t0
 
         @precondition(lambda self: self.m.steps < 25)
-        @rule(dt=st.sampled_from([0.0, 0.0, 0.0, 0.5, math.nan, -1.0]),
-              h=st.sampled_from([h0, h0, 2 * h0, 0.0, -h0, math.nan, math.inf]))
+        @rule(dt=st.sampled_from([0.0, 0.0, 0.0, 0.0, 0.0, 0.5, math.nan, -1.0]),
+              h=st.sampled_from([h0, h0, h0, h0, 2 * h0, 0.0, -h0, math.nan, math.inf]))
         def dostep(self, dt: float, h: float) -> None:
             t = self.m.time + dt if dt != -1.0 else -1.0
             ok_args = (math.isfinite(t) and t >= 0 and math.isfinite(h) and h > 0
                        and dt == 0.0 and (self.m.stop is None or t + h <= self.m.stop))
-            if not (self.allowed({STEP_COMPLETE}) and ok_args):
+            if not (self.allowed({STEP}) and ok_args):
                 self.call(3, op="dostep", t=t, h=h)
             elif self.m.bad:
                 self.call(3, op="dostep", t=t, h=h)
@@ -272,9 +340,17 @@ def machine_for(name: str, unzipped: Path) -> type[RuleBasedStateMachine]:
                 self.m.time = t + h
                 self.m.steps += 1
 
+        @precondition(lambda self: self.allowed({STEP}) and self.m.steps < 25)
+        @rule(n=st.integers(1, 3))
+        def valid_steps(self, n: int) -> None:
+            """A few steps with valid arguments (the rule above mostly refuses)."""
+            for _ in range(n):
+                if self.m.state == STEP and self.m.steps < 25:
+                    self.dostep(0.0, h0)
+
         @rule()
         def terminate(self) -> None:
-            ok = self.allowed({STEP_COMPLETE, STEP_FAILED})
+            ok = self.allowed({STEP, STEP_FAILED})
             self.call(0 if ok else 3, op="terminate")
             if ok:
                 self.m.state = TERMINATED
@@ -286,15 +362,24 @@ def machine_for(name: str, unzipped: Path) -> type[RuleBasedStateMachine]:
             if ok:
                 self.m = Model(logging=self.m.logging)
 
+        @precondition(lambda self: self.alive and self.m.state != FATAL)
+        @rule(draw=st.integers(0, 5))
+        def fatal(self, draw: int) -> None:
+            """Now and then (not to end every sequence in the fatal state)."""
+            if draw == 0:
+                self.call(4, op="fatal")
+                self.m.state = FATAL
+
         @rule(var=st.sampled_from(reals), data=st.data())
         def set_real(self, var: Variable, data: st.DataObject) -> None:
             good = var.start if var.start is not None else 0.0
-            value = data.draw(st.one_of(st.just(good), bad_value(var)))
+            value = data.draw(st.one_of(st.just(good), st.just(good), bad_value(var)))
             settable_now = (var.variability != "constant"
                             and var.causality in ("parameter", "input")
-                            and not (self.m.state == STEP_COMPLETE
-                                     and var.causality == "parameter"))
-            ok = self.allowed(SET_OK) and settable_now
+                            and not (self.m.state in (STEP, STEP_FAILED)
+                                     and var.causality == "parameter"
+                                     and var.variability != "tunable"))
+            ok = self.allowed(fmi.set_ok) and settable_now
             self.call(0 if ok else 3, op="set", type="R", vrs=[var.vr], values=[value])
             if ok:
                 bad = set(self.m.bad) - {var.name}
@@ -318,10 +403,11 @@ def machine_for(name: str, unzipped: Path) -> type[RuleBasedStateMachine]:
             if expected == 0:
                 assert len(res["value"]) == len(vrs)
 
-        @rule(kind=st.sampled_from(["I", "B"]), setter=st.booleans(),
+        @rule(kind=st.sampled_from(fmi.other_types), setter=st.booleans(),
               vrs=st.lists(vr_choice, min_size=0, max_size=3))
         def wrong_type(self, kind: str, setter: bool, vrs: list[int]) -> None:
-            states = SET_OK if setter else GET_OK
+            # FMI 3.0's Float32 & co. have no variables at all: checked in any state.
+            states = ANY if kind == "F" else fmi.set_ok if setter else GET_OK
             expected = self.status_in(states) if not vrs else 3
             self.call(expected, op="set" if setter else "get", type=kind, vrs=vrs,
                       values=[1] * len(vrs))
@@ -348,7 +434,7 @@ def machine_for(name: str, unzipped: Path) -> type[RuleBasedStateMachine]:
         @rule(on=st.booleans(), cats=st.lists(st.sampled_from([*CATEGORIES, "noSuchCat"]),
                                               max_size=2))
         def debug_logging(self, on: bool, cats: list[str]) -> None:
-            ok = self.allowed(ANY) and "noSuchCat" not in cats
+            ok = self.allowed(ANY) and not (fmi.checks_categories and "noSuchCat" in cats)
             self.call(0 if ok else 3, op="debug", on=on, cats=cats)
             if ok:
                 self.m.logging = on
@@ -366,14 +452,15 @@ def machine_for(name: str, unzipped: Path) -> type[RuleBasedStateMachine]:
         def set_state(self, data: st.DataObject) -> None:
             slot = data.draw(st.sampled_from(sorted(self.slots)))
             self.call(0, op="set_state", slot=slot)
-            self.m = replace(self.slots[slot], logging=self.m.logging)
+            if self.m.state != FATAL:
+                self.m = replace(self.slots[slot], logging=self.m.logging)
 
         @precondition(lambda self: bool(self.slots) and self.alive)
         @rule(data=st.data())
         def free_state(self, data: st.DataObject) -> None:
             slot = data.draw(st.sampled_from(sorted(self.slots)))
             self.call(0, op="free_state", slot=slot)
-            del self.slots[slot]
+            del self.slots[slot]  # (after fatal the driver keeps it, never drawn again)
 
         @precondition(lambda self: bool(self.slots) and self.alive)
         @rule(data=st.data())
@@ -381,11 +468,12 @@ def machine_for(name: str, unzipped: Path) -> type[RuleBasedStateMachine]:
             slot = data.draw(st.sampled_from(sorted(self.slots)))
             blob = self.new_id()
             self.call(0, op="serialize", slot=slot, blob=blob)
-            self.blobs[blob] = self.slots[slot]
+            if self.m.state != FATAL:
+                self.blobs[blob] = self.slots[slot]
 
         @precondition(lambda self: bool(self.blobs))
-        @rule(data=st.data(), how=st.sampled_from(["good", "garbage", "garbage", "flip",
-                                                   "short"]))
+        @rule(data=st.data(), how=st.sampled_from(["good", "garbage", "flip", "short",
+                                                   "foreign", "format"]))
         def deserialize(self, data: st.DataObject, how: str) -> None:
             blob = data.draw(st.sampled_from(sorted(self.blobs)))
             slot = self.new_id()
@@ -400,32 +488,50 @@ def machine_for(name: str, unzipped: Path) -> type[RuleBasedStateMachine]:
 
         def teardown(self) -> None:
             try:
-                assert clean_run(self.child, unzipped, h0) == reference_run(
-                    name, unzipped, h0), \
+                assert clean_run(self.child, unzipped, h0) == reference_run(unzipped, h0), \
                     "a fresh instance after the abuse differs from a clean process's run"
             finally:
                 rc = self.child.close()
             assert rc == 0, f"the child exited with {rc}"
 
-    FmiMachine.__name__ = f"FmiMachine_{name}"
+    FmiMachine.__name__ = f"FmiMachine{fmi.version}_{unzipped.name}"
     return FmiMachine
+
+
+def run_machine(fmi: Fmi, unzipped: Path, examples: int, steps: int) -> None:
+    run_state_machine_as_test(machine_for(fmi, unzipped), settings=settings(
+        max_examples=examples, stateful_step_count=steps, deadline=None,
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large]))
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", MODELS)
-def test_random_fmi_call_sequences(fmu_extracted, name: str) -> None:
-    machine = machine_for(name, fmu_extracted[name])
-    run_state_machine_as_test(machine, settings=settings(
-        max_examples=12, stateful_step_count=30, deadline=None,
-        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large]))
+def test_random_fmi2_call_sequences(fmu_extracted, name: str) -> None:
+    run_machine(FMI2, fmu_extracted[name], 12, 30)
 
 
-def test_model_of_the_state_machine_sees_a_real_difference(fmu_extracted) -> None:
+@pytest.mark.slow
+@pytest.mark.parametrize("name", MODELS)
+def test_random_fmi3_call_sequences(fmu3_extracted, name: str) -> None:
+    run_machine(FMI3, fmu3_extracted[name], 12, 30)
+
+
+@pytest.mark.parametrize("fmi", [FMI2, FMI3], ids=["fmi2", "fmi3"])
+def test_random_call_sequences_quick(fmu_extracted, fmu3_extracted, fmi: Fmi) -> None:
+    """The fast loop's share: a few sequences on the Drive FMU (the slow tests above run
+    every FMU)."""
+    run_machine(fmi, (fmu_extracted if fmi.version == 2 else fmu3_extracted)["Drive"], 3, 25)
+
+
+@pytest.mark.parametrize("fmi", [FMI2, FMI3], ids=["fmi2", "fmi3"])
+def test_model_of_the_state_machine_sees_a_real_difference(fmu_extracted, fmu3_extracted,
+                                                           fmi: Fmi) -> None:
     """Guards the property test: its clean-run comparison fails for a perturbed run."""
-    all_vars, h0 = variables(fmu_extracted["Drive"])
-    ref = reference_run("Drive", fmu_extracted["Drive"], h0)
-    child = Child(fmu_extracted["Drive"])
-    other = clean_run(child, fmu_extracted["Drive"], 2 * h0)
+    unzipped = (fmu_extracted if fmi.version == 2 else fmu3_extracted)["Drive"]
+    _all_vars, h0 = variables(unzipped)
+    ref = reference_run(unzipped, h0)
+    child = Child(unzipped)
+    other = clean_run(child, unzipped, 2 * h0)
     assert child.close() == 0
     assert other != ref
     assert len({tuple(row) for row in ref}) == CLEAN_STEPS  # the outputs move every step

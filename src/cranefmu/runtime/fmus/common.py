@@ -436,7 +436,7 @@ class CraneFmu:
             # Attributes, not getters: an output getter would build the model.
             "vars": {v.name: getattr(self, v.name) for v in self.vars.values()},
             "hidden": self._hidden_state() if self.model is not None else None,
-            "meta": [self._initialized, self._failed_at, self._time],
+            "meta": [self._initialized, self._failed_at, self._time, self._terminated],
         }
         # A deep copy now, so the saved state never aliases the running model, and a
         # non-JSON-able hidden state fails at saving rather than at serialising.
@@ -452,7 +452,9 @@ class CraneFmu:
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
         for name, value in state["vars"].items():
             setattr(self, name, value)
-        self._initialized, self._failed_at, self._time = state["meta"]
+        self._initialized, self._failed_at, self._time = state["meta"][:3]
+        # A state saved before terminate may be stepped on (FMI: set state, then doStep).
+        self._terminated = bool(state["meta"][3]) if len(state["meta"]) > 3 else False
         self._dirty = True
         if state["hidden"] is not None:
             params = self._params()
