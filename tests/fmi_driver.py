@@ -60,6 +60,9 @@ class Driver:
 
     FN: dict[str, str] = {}
     PLATFORM = ""
+    PREFIX = ""
+    CTYPE: dict[str, Any] = {}  # type letter -> ctypes type
+    TYPE_NAME: dict[str, str] = {}  # type letter -> the name in fmiXGet<name>
 
     def __init__(self, unzipped: Path, md: ET.Element) -> None:
         self.md = md
@@ -80,14 +83,29 @@ class Driver:
     def _log(self, status: int, category: bytes | None, message: bytes | None) -> None:
         self.log.append([int(status), (category or b"").decode(), (message or b"").decode()])
 
+    def call_fn(self, fn: str, *args: Any) -> int:
+        return int(getattr(self.lib, fn)(C.c_void_p(self.comp), *args))
+
     def call(self, op: str, *args: Any) -> int:
-        return int(getattr(self.lib, self.FN[op])(C.c_void_p(self.comp), *args))
+        return self.call_fn(self.FN[op], *args)
 
     def instantiate(self, logging: bool) -> int | None:
         raise NotImplementedError
 
     def get_set(self, req: dict[str, Any]) -> tuple[int, Any]:
-        raise NotImplementedError
+        t, vrs, null = req["type"], req["vrs"], req.get("null")
+        n = len(vrs)
+        vr_arr = None if null else (C.c_uint * n)(*vrs)
+        # FMI 3.0 passes the number of values after the values (arrays: not one per vr).
+        n_values = (sz(n),) if self.PREFIX == "fmi3" else ()
+        fn = f"{self.PREFIX}{req['op'].capitalize()}{self.TYPE_NAME[t]}"
+        if req["op"] == "get":
+            vals = (self.CTYPE[t] * n)()
+            s = self.call_fn(fn, vr_arr, sz(n), None if null else vals, *n_values)
+            return s, values_out(vals) if s == 0 else None
+        vals = (self.CTYPE[t] * n)(*(v.encode() if isinstance(v, str) else v
+                                     for v in req["values"]))
+        return self.call_fn(fn, vr_arr, sz(n), None if null else vals, *n_values), None
 
     def version_op(self, req: dict[str, Any]) -> tuple[int, Any]:
         raise ValueError(f"unknown op {req['op']!r}")
@@ -253,6 +271,9 @@ class Driver2(Driver):
           "serialize": "fmi2SerializeFMUstate", "deserialize": "fmi2DeSerializeFMUstate",
           "getR": "fmi2GetReal", "setR": "fmi2SetReal"}
     PLATFORM = "linux64"
+    PREFIX = "fmi2"
+    CTYPE = CTYPE2
+    TYPE_NAME = NAME2
 
     def __init__(self, unzipped: Path, md: ET.Element) -> None:
         super().__init__(unzipped, md)
@@ -285,21 +306,6 @@ class Driver2(Driver):
             return self.step(req["t"], req["h"]), None
         return super().version_op(req)
 
-    def call_fn(self, fn: str, *args: Any) -> int:
-        return int(getattr(self.lib, fn)(C.c_void_p(self.comp), *args))
-
-    def get_set(self, req: dict[str, Any]) -> tuple[int, Any]:
-        t, vrs, null = req["type"], req["vrs"], req.get("null")
-        n = len(vrs)
-        vr_arr = None if null else (C.c_uint * n)(*vrs)
-        if req["op"] == "get":
-            vals = (CTYPE2[t] * n)()
-            s = self.call_fn(f"fmi2Get{NAME2[t]}", vr_arr, sz(n), None if null else vals)
-            return s, values_out(vals) if s == 0 else None
-        vals = (CTYPE2[t] * n)(*(v.encode() if isinstance(v, str) else v
-                                 for v in req["values"]))
-        return self.call_fn(f"fmi2Set{NAME2[t]}", vr_arr, sz(n), None if null else vals), None
-
     def start_clean(self) -> int:
         return max(self.call_fn("fmi2SetupExperiment", 0, d(0), d(0), 0, d(0)),
                    self.call_fn("fmi2EnterInitializationMode"), self.call("exit"))
@@ -325,6 +331,9 @@ class Driver3(Driver):
           "serialize": "fmi3SerializeFMUState", "deserialize": "fmi3DeserializeFMUState",
           "getR": "fmi3GetFloat64", "setR": "fmi3SetFloat64"}
     PLATFORM = "x86_64-linux"
+    PREFIX = "fmi3"
+    CTYPE = CTYPE3
+    TYPE_NAME = NAME3
 
     def __init__(self, unzipped: Path, md: ET.Element) -> None:
         super().__init__(unzipped, md)
@@ -357,23 +366,6 @@ class Driver3(Driver):
     def enter(self, tol_def: bool, tol: float, t0: float, stop_def: bool, stop: float) -> int:
         return self.call_fn("fmi3EnterInitializationMode", C.c_bool(tol_def), d(tol), d(t0),
                             C.c_bool(stop_def), d(stop))
-
-    def call_fn(self, fn: str, *args: Any) -> int:
-        return int(getattr(self.lib, fn)(C.c_void_p(self.comp), *args))
-
-    def get_set(self, req: dict[str, Any]) -> tuple[int, Any]:
-        t, vrs, null = req["type"], req["vrs"], req.get("null")
-        n = len(vrs)
-        vr_arr = None if null else (C.c_uint * n)(*vrs)
-        if req["op"] == "get":
-            vals = (CTYPE3[t] * n)()
-            s = self.call_fn(f"fmi3Get{NAME3[t]}", vr_arr, sz(n), None if null else vals,
-                             sz(n))
-            return s, values_out(vals) if s == 0 else None
-        vals = (CTYPE3[t] * n)(*(v.encode() if isinstance(v, str) else v
-                                 for v in req["values"]))
-        return self.call_fn(f"fmi3Set{NAME3[t]}", vr_arr, sz(n), None if null else vals,
-                            sz(n)), None
 
     def set_reals(self, vrs: Any, n: int, vals: Any) -> int:
         return self.call("setR", vrs, sz(n), vals, sz(n))
