@@ -15,9 +15,27 @@
  *   5. the sonames libpython3.14.so.1.0 ... libpython3.10.so.1.0 (library search path).
  * The interpreter is then started (if nobody has) and python_check.py makes numpy
  * importable or explains why it is not.
+ *
+ * cranefmu_load_inner then loads the FMI library the wrapper forwards to, with the build's
+ * configuration: compile-time definitions CRANEFMU_LIBPYTHON (absolute path of the build
+ * machine's shared libpython), CRANEFMU_LIBPYTHON_SONAME (its soname) and, from the
+ * generated header cranefmu_python_check.h, CRANEFMU_PYTHON_CHECK (python_check.py with what
+ * the build environment recorded), all set by cranefmu.build.native.
  */
 #define _GNU_SOURCE
 #include "find_python.h"
+#ifdef CRANEFMU_HAVE_PYTHON_CHECK
+#include "cranefmu_python_check.h"
+#else
+#define CRANEFMU_PYTHON_CHECK "_ok, _message = True, 'numpy not checked'"
+#endif
+
+#ifndef CRANEFMU_LIBPYTHON
+#define CRANEFMU_LIBPYTHON ""
+#endif
+#ifndef CRANEFMU_LIBPYTHON_SONAME
+#define CRANEFMU_LIBPYTHON_SONAME ""
+#endif
 
 #include <dlfcn.h>
 #include <fcntl.h>
@@ -350,4 +368,28 @@ int cranefmu_load_python(const cranefmu_python_config *cfg, char *info, size_t i
     }
     snprintf(info, info_size, "cranefmu: using %s", msg);
     return running ? 1 : 0;
+}
+
+void *cranefmu_load_inner(const void *anchor, const char *suffix, char *info, size_t info_size,
+                          char *error, size_t error_size) {
+    const cranefmu_python_config cfg = {CRANEFMU_LIBPYTHON, CRANEFMU_LIBPYTHON_SONAME,
+                                        CRANEFMU_PYTHON_CHECK};
+    int rc = cranefmu_load_python(&cfg, info, info_size, error, error_size);
+    if (rc < 0) return NULL;
+    if (rc == 1) info[0] = '\0'; /* a Python host knows its Python */
+    Dl_info dl;
+    if (dladdr(anchor, &dl) == 0 || dl.dli_fname == NULL) {
+        snprintf(error, error_size, "cranefmu: cannot locate the wrapper library");
+        return NULL;
+    }
+    char path[4096];
+    size_t len = strlen(dl.dli_fname);
+    if (len > 3 && strcmp(dl.dli_fname + len - 3, ".so") == 0) len -= 3;
+    snprintf(path, sizeof path, "%.*s%s", (int)len, dl.dli_fname, suffix);
+    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (lib == NULL) {
+        const char *e = dlerror();
+        snprintf(error, error_size, "cranefmu: cannot load %s: %s", path, e ? e : "?");
+    }
+    return lib;
 }

@@ -21,4 +21,12 @@ typedef struct {
 int cranefmu_load_python(const cranefmu_python_config *cfg, char *info, size_t info_size,
                          char *error, size_t error_size);
 
+/* cranefmu_load_python with the build's configuration (see find_python.c), then dlopen of
+ * the library next to the wrapper: the wrapper's file name (found from anchor, an address
+ * in it) without ".so", plus suffix (e.g. ".pythonfmu.so"). Returns its handle, or NULL
+ * with error holding one message. info: which Python is in use when the wrapper started it,
+ * empty in a Python host (which knows its Python). */
+void *cranefmu_load_inner(const void *anchor, const char *suffix, char *info, size_t info_size,
+                          char *error, size_t error_size);
+
 #endif

@@ -146,18 +146,13 @@ static fmi2Status check_state_for(Wrapper *w, const char *fn, unsigned allowed,
     g->fn = fn;
     if (g->state == ST_FATAL) {
         char text[512];
-        snprintf(text, sizeof text, "%s: not allowed after fmi2Fatal; the instance is "
-                 "unusable, only fmi2FreeInstance may be called", fn);
+        fatal_refusal(text, sizeof text, fn, "fmi2");
         send_log(w, fmi2Fatal, "logStatusFatal", text);
         return fmi2Fatal;
     }
     if (allowed & S(g->state)) return fmi2OK;
-    char states[256] = "";
-    for (int s = 0; s < ST_COUNT; ++s)
-        if (allowed & S(s)) {
-            size_t n = strlen(states);
-            snprintf(states + n, sizeof states - n, "%s%s", n ? ", " : "", state_names[s]);
-        }
+    char states[256];
+    state_list(states, sizeof states, allowed, state_names, ST_COUNT);
     const char *hint = g->state <= ST_INIT && (allowed & S(ST_STEP_COMPLETE)) ?
                            " (before exitInitializationMode)" :
                        g->state == ST_TERMINATED ? " (after fmi2Terminate only fmi2Reset and "

@@ -20,9 +20,7 @@
  *     terminated, reset, restored from a saved FMU state or freed, as FMI allows after
  *     fmi2Error.
  * Compile-time definitions (set by cranefmu.build.native): CRANEFMU_FINALIZE_DELTA (see
- * release_py_state), CRANEFMU_LIBPYTHON and CRANEFMU_LIBPYTHON_SONAME (the build machine's
- * shared libpython, from sysconfig) and, from the generated header cranefmu_python_check.h,
- * CRANEFMU_PYTHON_CHECK (python_check.py with what the build environment recorded).
+ * release_py_state); those of the Python search in find_python.c.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -35,18 +33,6 @@
 #include <string.h>
 
 #include "find_python.h"
-#ifdef CRANEFMU_HAVE_PYTHON_CHECK
-#include "cranefmu_python_check.h"
-#else
-#define CRANEFMU_PYTHON_CHECK "_ok, _message = True, 'numpy not checked'"
-#endif
-
-#ifndef CRANEFMU_LIBPYTHON
-#define CRANEFMU_LIBPYTHON ""
-#endif
-#ifndef CRANEFMU_LIBPYTHON_SONAME
-#define CRANEFMU_LIBPYTHON_SONAME ""
-#endif
 
 #define EXPORT __attribute__((visibility("default")))
 
@@ -124,32 +110,14 @@ static void release_py_state(void) {
 static char python_info[8192];
 
 static void load_inner(void) {
-    const cranefmu_python_config cfg = {CRANEFMU_LIBPYTHON, CRANEFMU_LIBPYTHON_SONAME,
-                                        CRANEFMU_PYTHON_CHECK};
-    int rc = cranefmu_load_python(&cfg, python_info, sizeof python_info, load_error,
-                                  sizeof load_error);
-    if (rc < 0) return;
-    if (rc == 1) python_info[0] = '\0';
-    Dl_info info;
-    if (dladdr((void *)&load_inner, &info) == 0 || info.dli_fname == NULL) {
-        snprintf(load_error, sizeof load_error, "cranefmu: cannot locate the wrapper library");
-        return;
-    }
-    char path[4096];
-    size_t len = strlen(info.dli_fname);
-    if (len > 3 && strcmp(info.dli_fname + len - 3, ".so") == 0) len -= 3;
-    snprintf(path, sizeof path, "%.*s.pythonfmu.so", (int)len, info.dli_fname);
-    inner_lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (inner_lib == NULL) {
-        const char *e = dlerror();
-        snprintf(load_error, sizeof load_error, "cranefmu: cannot load %s: %s", path,
-                 e ? e : "?");
-        return;
-    }
+    inner_lib = cranefmu_load_inner((const void *)&load_inner, ".pythonfmu.so", python_info,
+                                    sizeof python_info, load_error, sizeof load_error);
+    if (inner_lib == NULL) return;
 #define RESOLVE(name) p_##name = dlsym(inner_lib, #name);
     FMI2_FUNCTIONS(RESOLVE)
     if (p_fmi2Instantiate == NULL) {
-        snprintf(load_error, sizeof load_error, "cranefmu: %s exports no fmi2Instantiate", path);
+        snprintf(load_error, sizeof load_error, "cranefmu: the wrapper's <model>.pythonfmu.so "
+                 "exports no fmi2Instantiate");
         inner_lib = NULL;
         return;
     }

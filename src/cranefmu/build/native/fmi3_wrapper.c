@@ -31,9 +31,7 @@
  *     fmi3FreeFMUState does not set the pointer to NULL: both done here.
  *  8. Its global interpreter state is released twice at exit (as in pythonfmu 0.7.0): the
  *     wrapper calls its exported finalizePythonInterpreter() from atexit first.
- * Compile-time definitions (set by cranefmu.build.native from sysconfig): CRANEFMU_LIBPYTHON
- * (absolute path of the build machine's shared libpython), CRANEFMU_LIBPYTHON_SONAME (its
- * soname), and cranefmu_python_check.h (cranefmu.build.embedded_python).
+ * Compile-time definitions: those of the Python search in find_python.c.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -47,18 +45,6 @@
 #include "fmi3Functions.h"
 #include "find_python.h"
 #include "guard_common.c"
-#ifdef CRANEFMU_HAVE_PYTHON_CHECK
-#include "cranefmu_python_check.h"
-#else
-#define CRANEFMU_PYTHON_CHECK "_ok, _message = True, 'numpy not checked'"
-#endif
-
-#ifndef CRANEFMU_LIBPYTHON
-#define CRANEFMU_LIBPYTHON ""
-#endif
-#ifndef CRANEFMU_LIBPYTHON_SONAME
-#define CRANEFMU_LIBPYTHON_SONAME ""
-#endif
 /* Must match START_TIME_VR in runtime/fmus/fmi3.py. */
 #define CRANEFMU_START_TIME_VR 0x7FFFFFFEu /* below 2^31: pythonfmu3 passes references as C int */
 
@@ -91,33 +77,15 @@ static void release_py_state(void) {
 }
 
 static void load_inner(void) {
-    const cranefmu_python_config cfg = {CRANEFMU_LIBPYTHON, CRANEFMU_LIBPYTHON_SONAME,
-                                        CRANEFMU_PYTHON_CHECK};
-    int rc = cranefmu_load_python(&cfg, python_info, sizeof python_info, load_error,
-                                  sizeof load_error);
-    if (rc < 0) return;
-    if (rc == 1) python_info[0] = '\0';
-    Dl_info info;
-    if (dladdr((void *)&load_inner, &info) == 0 || info.dli_fname == NULL) {
-        snprintf(load_error, sizeof load_error, "cranefmu: cannot locate the wrapper library");
-        return;
-    }
-    char path[4096];
-    size_t len = strlen(info.dli_fname);
-    if (len > 3 && strcmp(info.dli_fname + len - 3, ".so") == 0) len -= 3;
-    snprintf(path, sizeof path, "%.*s.pythonfmu3.so", (int)len, info.dli_fname);
-    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (lib == NULL) {
-        const char *e = dlerror();
-        snprintf(load_error, sizeof load_error, "cranefmu: cannot load %s: %s", path,
-                 e ? e : "?");
-        return;
-    }
+    void *lib = cranefmu_load_inner((const void *)&load_inner, ".pythonfmu3.so", python_info,
+                                    sizeof python_info, load_error, sizeof load_error);
+    if (lib == NULL) return;
 #define RESOLVE(name) p_##name = (name##TYPE *)dlsym(lib, #name);
     FORWARDED(RESOLVE)
 #define CHECK(name)                                                                          \
     if (p_##name == NULL) {                                                                  \
-        snprintf(load_error, sizeof load_error, "cranefmu: %s exports no %s", path, #name);  \
+        snprintf(load_error, sizeof load_error, "cranefmu: the wrapper's "                 \
+                 "<model>.pythonfmu3.so exports no %s", #name);                              \
         return;                                                                              \
     }
     FORWARDED(CHECK)
@@ -256,18 +224,13 @@ static fmi3Status check_state(Wrapper *w, const char *fn, unsigned allowed) {
     w->fn = fn;
     if (w->state == S3_FATAL) {
         char text[512];
-        snprintf(text, sizeof text, "%s: not allowed after fmi3Fatal; the instance is "
-                 "unusable, only fmi3FreeInstance may be called", fn);
+        fatal_refusal(text, sizeof text, fn, "fmi3");
         emit(w, fmi3Fatal, "logStatusFatal", text);
         return fmi3Fatal;
     }
     if (allowed & S(w->state)) return fmi3OK;
-    char states[256] = "";
-    for (int s = 0; s < S3_COUNT; ++s)
-        if (allowed & S(s)) {
-            size_t n = strlen(states);
-            snprintf(states + n, sizeof states - n, "%s%s", n ? ", " : "", state3_names[s]);
-        }
+    char states[256];
+    state_list(states, sizeof states, allowed, state3_names, S3_COUNT);
     return refuse(w, fn, "not allowed in state %s; allowed in: %s", state3_names[w->state],
                   allowed ? states : "no state of this FMU");
 }

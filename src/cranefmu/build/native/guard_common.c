@@ -152,6 +152,23 @@ static const char *inner_text(const char *text, const char *fn, int model_errors
     return buf;
 }
 
+/* The message of every call but free on a fatal instance (prefix "fmi2" or "fmi3"). */
+static void fatal_refusal(char *buf, size_t size, const char *fn, const char *prefix) {
+    snprintf(buf, size, "%s: not allowed after %sFatal; the instance is unusable, only "
+             "%sFreeInstance may be called", fn, prefix, prefix);
+}
+
+/* The names of the states in the bit mask allowed, comma-separated, into buf. */
+static void state_list(char *buf, size_t size, unsigned allowed, const char *const names[],
+                       int count) {
+    buf[0] = '\0';
+    for (int s = 0; s < count; ++s)
+        if (allowed & (1u << s)) {
+            size_t n = strlen(buf);
+            snprintf(buf + n, size - n, "%s%s", n ? ", " : "", names[s]);
+        }
+}
+
 /* Serialized state: header (little-endian, as the Linux targets) then pythonfmu's payload. */
 #define STATE_MAGIC "CRANEFMU"
 #define STATE_FORMAT 1u
