@@ -52,10 +52,11 @@ static void live_remove(Node **list, const void *p) {
 
 /* Parked instances: fmi2FreeInstance / fmi3FreeInstance reset the library's instance (a
  * fresh Python object, as fmi2Reset / fmi3Reset) and keep it for the next instantiation with
- * the same resource location. pythonfmu's fmi2Instantiate leaks about 5 kB per call and
- * pythonfmu3's fmi3InstantiateCoSimulation about 3 kB (measured: RSS per instantiate/free
- * cycle, scripts/soak.py --mode leak [--fmi 3]); a reset 0.2 kB. The entries are the
- * wrappers' own instance structs (void *: each wrapper has its own). */
+ * the same resource location. pythonfmu's fmi2Instantiate leaks about 5 kB per call,
+ * pythonfmu3's fmi3InstantiateCoSimulation about 3 kB over the first few hundred calls, and
+ * both cost far more time than a reset (measured: RSS and time per instantiate/free cycle,
+ * scripts/soak.py --mode leak [--fmi 3]). The entries are the wrappers' own instance structs
+ * (void *: each wrapper has its own). */
 #define POOL_MAX 4
 static void *pool[POOL_MAX];
 static char *pool_keys[POOL_MAX];
