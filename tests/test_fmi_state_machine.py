@@ -109,6 +109,8 @@ def variables(unzipped: Path) -> tuple[list[Variable], float]:
     for sv, el in elements:
         kind = "S" if el.tag == "String" else "R"
         start = el.get("start")
+        if start is None and el.find("Start") is not None:  # FMI 3.0 String: <Start value=>
+            start = el.find("Start").get("value")
         out.append(Variable(
             int(sv.get("valueReference")), sv.get("name"), kind,
             sv.get("causality", "local"), sv.get("variability", "continuous"),
