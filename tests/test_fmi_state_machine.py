@@ -20,8 +20,8 @@ every sequence the same child runs a clean simulation in a fresh instance, which
 bit-identical to the one of a child that never saw the abuse.
 
 The FMUs have parameters (fixed), inputs, outputs, FMI 3.0's independent variable and
-String parameters; no locals, constants or calculated parameters, so those refusals are
-exercised by tests/test_c_host.py's guard tests only where a table has them.
+String parameters; they have no locals, constants or calculated parameters, so the guards'
+refusals of those (check_vrs in src/cranefmu/build/native/) are not exercised here.
 """
 
 from __future__ import annotations
