@@ -60,56 +60,14 @@ struct Guard {
     double t_start, t_stop, time;
     int stop_defined;
     fmi2Status last_step;
+    int holding;       /* in fmi2Reset: pythonfmu's exception report goes to held */
+    char held[1024];
 };
 
-/* Parked instances: fmi2FreeInstance resets pythonfmu's instance (a fresh Python object,
- * as fmi2Reset) and keeps it for the next fmi2Instantiate with the same resource location.
- * pythonfmu's fmi2Instantiate leaks about 5 kB per call (measured: RSS per
- * instantiate/free cycle without unloading, scripts/soak.py --mode leak); its fmi2Reset
- * 0.2 kB. */
-#define POOL_MAX 4
-static Wrapper *pool[POOL_MAX];
-static char *pool_resources[POOL_MAX];
-static pthread_mutex_t pool_lock = PTHREAD_MUTEX_INITIALIZER;
-
-static Wrapper *pool_take(const char *resourceLocation) {
-    Wrapper *w = NULL;
-    pthread_mutex_lock(&pool_lock);
-    for (int i = 0; i < POOL_MAX && w == NULL; ++i)
-        if (pool[i] != NULL && pool_resources[i] != NULL &&
-            strcmp(pool_resources[i], resourceLocation) == 0) {
-            w = pool[i];
-            pool[i] = NULL;
-            free(pool_resources[i]);
-            pool_resources[i] = NULL;
-        }
-    pthread_mutex_unlock(&pool_lock);
-    return w;
-}
-
-/* Parks w (its guard already released); 0 if the pool is full or the reset failed. */
-static int pool_put(Wrapper *w, const char *resourceLocation) {
-    if (resourceLocation == NULL || p_fmi2Reset == NULL) return 0;
-    char *res = strdup(resourceLocation);
-    if (res == NULL) return 0;
-    int slot = -1;
-    pthread_mutex_lock(&pool_lock);
-    for (int i = 0; i < POOL_MAX && slot < 0; ++i)
-        if (pool[i] == NULL) slot = i, pool[i] = w; /* reserved */
-    pthread_mutex_unlock(&pool_lock);
-    if (slot < 0 || ((fmi2Status (*)(fmi2Component))p_fmi2Reset)(w->inner) != fmi2OK) {
-        if (slot >= 0) {
-            pthread_mutex_lock(&pool_lock);
-            pool[slot] = NULL;
-            pthread_mutex_unlock(&pool_lock);
-        }
-        free(res);
-        return 0;
-    }
-    pthread_mutex_lock(&pool_lock);
-    pool_resources[slot] = res;
-    pthread_mutex_unlock(&pool_lock);
-    return 1;
+/* pool_put's reset of a parked instance (guard_common.c); nonzero on success. */
+static int reset_inner(void *w) {
+    return p_fmi2Reset != NULL &&
+           ((fmi2Status (*)(fmi2Component))p_fmi2Reset)(((Wrapper *)w)->inner) == fmi2OK;
 }
 
 /* An FMU state as the host sees it: pythonfmu's state plus the wrapper's own. */
@@ -160,15 +118,9 @@ static const char *guard_filter(Wrapper *w, fmi2Status status, const char *categ
                                 const char *text, char *buf, size_t bufsize) {
     struct Guard *g = w->g;
     if (g == NULL) return NULL; /* parked (being reset for the pool): nobody listens */
-    static const char fatal_py[] = "Fatal py exception encountered";
-    if (strncmp(text, fatal_py, sizeof fatal_py - 1) == 0) {
-        /* pythonfmu's report of an exception: the model has said why already. */
-        if (g->call_errors > 0) return NULL;
-        const char *nl = strchr(text, '\n');
-        snprintf(buf, bufsize, "%s: the model failed (internal error): %s",
-                 g->fn ? g->fn : "fmi2", nl ? nl + 1 : text);
-        return buf;
-    }
+    const char *passed = inner_text(text, g->fn, g->call_errors, g->holding ? g->held : NULL,
+                                    sizeof g->held, buf, bufsize);
+    if (passed != text) return passed;
     if (status >= fmi2Error) return text;
     if (!g->logging_on) return NULL;
     if (!g->any_cat) return text;
@@ -194,18 +146,13 @@ static fmi2Status check_state_for(Wrapper *w, const char *fn, unsigned allowed,
     g->fn = fn;
     if (g->state == ST_FATAL) {
         char text[512];
-        snprintf(text, sizeof text, "%s: not allowed after fmi2Fatal; the instance is "
-                 "unusable, only fmi2FreeInstance may be called", fn);
+        fatal_refusal(text, sizeof text, fn, "fmi2");
         send_log(w, fmi2Fatal, "logStatusFatal", text);
         return fmi2Fatal;
     }
     if (allowed & S(g->state)) return fmi2OK;
-    char states[256] = "";
-    for (int s = 0; s < ST_COUNT; ++s)
-        if (allowed & S(s)) {
-            size_t n = strlen(states);
-            snprintf(states + n, sizeof states - n, "%s%s", n ? ", " : "", state_names[s]);
-        }
+    char states[256];
+    state_list(states, sizeof states, allowed, state_names, ST_COUNT);
     const char *hint = g->state <= ST_INIT && (allowed & S(ST_STEP_COMPLETE)) ?
                            " (before exitInitializationMode)" :
                        g->state == ST_TERMINATED ? " (after fmi2Terminate only fmi2Reset and "
@@ -444,7 +391,10 @@ EXPORT fmi2Status fmi2Terminate(fmi2Component c) {
 
 EXPORT fmi2Status fmi2Reset(fmi2Component c) {
     GUARD("fmi2Reset", IN_ANY_BUT_FATAL)
+    w->g->holding = 1;
+    w->g->held[0] = '\0';
     fmi2Status s = forwarded(w, ((st0_t)p_fmi2Reset)(w->inner));
+    w->g->holding = 0;
     if (s <= fmi2Warning) {
         w->g->state = ST_INSTANTIATED;
         w->g->t_start = w->g->time = w->g->t_stop = 0.0;
@@ -453,8 +403,11 @@ EXPORT fmi2Status fmi2Reset(fmi2Component c) {
     }
     /* The Python object could not be re-created: nothing left to continue with. */
     w->g->state = ST_FATAL;
-    send_log(w, fmi2Fatal, "logStatusFatal",
-             "fmi2Reset: the model could not be re-created; only fmi2FreeInstance remains");
+    char text[1400];
+    snprintf(text, sizeof text, "fmi2Reset: the model could not be re-created (%s); the "
+             "instance is unusable, only fmi2FreeInstance remains",
+             w->g->held[0] ? w->g->held : "see the message before");
+    send_log(w, fmi2Fatal, "logStatusFatal", text);
     return fmi2Fatal;
 }
 

@@ -31,9 +31,7 @@
  *     fmi3FreeFMUState does not set the pointer to NULL: both done here.
  *  8. Its global interpreter state is released twice at exit (as in pythonfmu 0.7.0): the
  *     wrapper calls its exported finalizePythonInterpreter() from atexit first.
- * Compile-time definitions (set by cranefmu.build.native from sysconfig): CRANEFMU_LIBPYTHON
- * (absolute path of the build machine's shared libpython), CRANEFMU_LIBPYTHON_SONAME (its
- * soname), and cranefmu_python_check.h (cranefmu.build.embedded_python).
+ * Compile-time definitions: those of the Python search in find_python.c.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -47,18 +45,6 @@
 #include "fmi3Functions.h"
 #include "find_python.h"
 #include "guard_common.c"
-#ifdef CRANEFMU_HAVE_PYTHON_CHECK
-#include "cranefmu_python_check.h"
-#else
-#define CRANEFMU_PYTHON_CHECK "_ok, _message = True, 'numpy not checked'"
-#endif
-
-#ifndef CRANEFMU_LIBPYTHON
-#define CRANEFMU_LIBPYTHON ""
-#endif
-#ifndef CRANEFMU_LIBPYTHON_SONAME
-#define CRANEFMU_LIBPYTHON_SONAME ""
-#endif
 /* Must match START_TIME_VR in runtime/fmus/fmi3.py. */
 #define CRANEFMU_START_TIME_VR 0x7FFFFFFEu /* below 2^31: pythonfmu3 passes references as C int */
 
@@ -91,33 +77,15 @@ static void release_py_state(void) {
 }
 
 static void load_inner(void) {
-    const cranefmu_python_config cfg = {CRANEFMU_LIBPYTHON, CRANEFMU_LIBPYTHON_SONAME,
-                                        CRANEFMU_PYTHON_CHECK};
-    int rc = cranefmu_load_python(&cfg, python_info, sizeof python_info, load_error,
-                                  sizeof load_error);
-    if (rc < 0) return;
-    if (rc == 1) python_info[0] = '\0';
-    Dl_info info;
-    if (dladdr((void *)&load_inner, &info) == 0 || info.dli_fname == NULL) {
-        snprintf(load_error, sizeof load_error, "cranefmu: cannot locate the wrapper library");
-        return;
-    }
-    char path[4096];
-    size_t len = strlen(info.dli_fname);
-    if (len > 3 && strcmp(info.dli_fname + len - 3, ".so") == 0) len -= 3;
-    snprintf(path, sizeof path, "%.*s.pythonfmu3.so", (int)len, info.dli_fname);
-    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (lib == NULL) {
-        const char *e = dlerror();
-        snprintf(load_error, sizeof load_error, "cranefmu: cannot load %s: %s", path,
-                 e ? e : "?");
-        return;
-    }
+    void *lib = cranefmu_load_inner((const void *)&load_inner, ".pythonfmu3.so", python_info,
+                                    sizeof python_info, load_error, sizeof load_error);
+    if (lib == NULL) return;
 #define RESOLVE(name) p_##name = (name##TYPE *)dlsym(lib, #name);
     FORWARDED(RESOLVE)
 #define CHECK(name)                                                                          \
     if (p_##name == NULL) {                                                                  \
-        snprintf(load_error, sizeof load_error, "cranefmu: %s exports no %s", path, #name);  \
+        snprintf(load_error, sizeof load_error, "cranefmu: the wrapper's "                 \
+                 "<model>.pythonfmu3.so exports no %s", #name);                              \
         return;                                                                              \
     }
     FORWARDED(CHECK)
@@ -153,8 +121,12 @@ typedef struct {
     size_t n_categories; /* 0: every category */
     char **categories;
     char *token;         /* instantiationToken: the GUID in serialized states */
+    char *resources;     /* resourcePath: the key the instance is parked under when freed */
     int state, logging_on;
     int call_errors;     /* error messages passed to the host during the current call */
+    const char *fn;      /* the FMI function being called (for the inner library's messages) */
+    int holding;         /* in fmi3Reset: pythonfmu3's exception report goes to held */
+    char held[1024];
     double time, t_stop;
     int stop_defined;
 } Wrapper;
@@ -176,12 +148,12 @@ static void free_categories(Wrapper *w) {
     w->n_categories = 0;
 }
 
-/* Passes a message on: errors always (one per call: later ones of the same failure are
- * pythonfmu3's repetitions), others only with logging on and in a chosen category. */
+/* Passes a message on: errors always (and counted), others only with logging on and in a
+ * chosen category. */
 static void emit(Wrapper *w, fmi3Status status, const char *category, const char *message) {
     if (w == NULL || w->log == NULL) return;
     if (status >= fmi3Error) {
-        if (w->call_errors++ > 0) return;
+        w->call_errors++;
     } else {
         if (!w->logging_on) return;
         if (w->n_categories > 0) {
@@ -216,12 +188,21 @@ static const char *exception_text(const char *m) {
 
 static void own_logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category,
                        fmi3String message) {
+    Wrapper *w = (Wrapper *)env;
+    if (w == NULL || w->log == NULL) return; /* parked (being reset for the pool) */
+    char reworded[2048];
+    const char *passed = inner_text(message, w->fn, w->call_errors,
+                                    w->holding ? w->held : NULL, sizeof w->held, reworded,
+                                    sizeof reworded);
+    if (passed != message) {
+        if (passed != NULL) emit(w, fmi3Error, "logStatusError", passed);
+        return;
+    }
     fmi3Status mapped = map_status(status);
     /* pythonfmu3 logs exceptions with an empty category; name the one a host filters on. */
     if (category == NULL || category[0] == '\0')
         category = mapped == fmi3Error ? "logStatusError" : "logAll";
-    emit((Wrapper *)env, mapped, category,
-         mapped >= fmi3Error ? exception_text(message) : message);
+    emit(w, mapped, category, mapped >= fmi3Error ? exception_text(message) : message);
 }
 
 /* Refuses a call: one message "<fn>: <text>" with status error; returns fmi3Error. */
@@ -240,20 +221,16 @@ static fmi3Status refuse(Wrapper *w, const char *fn, const char *fmt, ...) {
 /* Whether fn may be called in w's state; fmi3OK or the refusal's status (one message). */
 static fmi3Status check_state(Wrapper *w, const char *fn, unsigned allowed) {
     w->call_errors = 0;
+    w->fn = fn;
     if (w->state == S3_FATAL) {
         char text[512];
-        snprintf(text, sizeof text, "%s: not allowed after fmi3Fatal; the instance is "
-                 "unusable, only fmi3FreeInstance may be called", fn);
+        fatal_refusal(text, sizeof text, fn, "fmi3");
         emit(w, fmi3Fatal, "logStatusFatal", text);
         return fmi3Fatal;
     }
     if (allowed & S(w->state)) return fmi3OK;
-    char states[256] = "";
-    for (int s = 0; s < S3_COUNT; ++s)
-        if (allowed & S(s)) {
-            size_t n = strlen(states);
-            snprintf(states + n, sizeof states - n, "%s%s", n ? ", " : "", state3_names[s]);
-        }
+    char states[256];
+    state_list(states, sizeof states, allowed, state3_names, S3_COUNT);
     return refuse(w, fn, "not allowed in state %s; allowed in: %s", state3_names[w->state],
                   allowed ? states : "no state of this FMU");
 }
@@ -287,6 +264,11 @@ static fmi3Status no_such_variables(fmi3Instance instance, const char *function,
                   "variables only)", type);
 }
 
+/* pool_put's reset of a parked instance (guard_common.c); nonzero on success. */
+static int reset_inner(void *w) {
+    return p_fmi3Reset(((Wrapper *)w)->inner) == fmi3OK;
+}
+
 EXPORT const char *fmi3GetVersion(void) { return fmi3Version; }
 
 EXPORT fmi3Instance fmi3InstantiateCoSimulation(
@@ -317,28 +299,40 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(
         if (logMessage != NULL) logMessage(instanceEnvironment, fmi3Error, "logStatusError", why);
         return NULL;
     }
-    Wrapper *w = calloc(1, sizeof *w);
+    /* A parked instance (reset when freed; the same struct: the inner instance logs to it),
+     * or a new one. */
+    Wrapper *w = (Wrapper *)pool_take(resourcePath);
+    int parked = w != NULL;
+    if (!parked) w = calloc(1, sizeof *w);
     if (w == NULL) return NULL;
+    fmi3Instance inner = w->inner;
+    char *resources = w->resources;
+    free(w->token);
+    memset(w, 0, sizeof *w);
+    w->inner = inner;
+    w->resources = parked ? resources : (resourcePath ? strdup(resourcePath) : NULL);
     w->env = instanceEnvironment;
     w->log = logMessage;
     w->logging_on = loggingOn != 0;
     w->state = S3_INSTANTIATED;
-    w->token = strdup(instantiationToken ? instantiationToken : "");
+    w->token = strdup(instantiationToken);
     /* Event mode and intermediate updates are not offered (hasEventMode="false"). */
     (void)eventModeUsed;
     (void)intermediateUpdate;
-    w->inner = p_fmi3InstantiateCoSimulation(
-        instanceName, instantiationToken, resourcePath, visible, fmi3True, fmi3False,
-        earlyReturnAllowed, requiredIntermediateVariables, nRequiredIntermediateVariables, w,
-        own_logger, NULL);
+    if (!parked)
+        w->inner = p_fmi3InstantiateCoSimulation(
+            instanceName, instantiationToken, resourcePath, visible, fmi3True, fmi3False,
+            earlyReturnAllowed, requiredIntermediateVariables, nRequiredIntermediateVariables,
+            w, own_logger, NULL);
     if (w->inner == NULL || w->token == NULL) {
         if (w->inner != NULL) p_fmi3FreeInstance(w->inner);
         free(w->token);
+        free(w->resources);
         free(w);
         return NULL;
     }
     /* The inner library logs everything; emit decides what the host sees. */
-    (void)p_fmi3SetDebugLogging(w->inner, fmi3True, 0, NULL);
+    if (!parked) (void)p_fmi3SetDebugLogging(w->inner, fmi3True, 0, NULL);
     live_add(&live_instances, w);
     if (loggingOn && logMessage != NULL && python_info[0] != '\0')
         logMessage(instanceEnvironment, fmi3OK, "logAll", python_info);
@@ -374,9 +368,16 @@ EXPORT void fmi3FreeInstance(fmi3Instance instance) {
     Wrapper *w = live3(instance);
     if (w == NULL) return;
     live_remove(&live_instances, w);
-    p_fmi3FreeInstance(w->inner);
     free_categories(w);
+    w->log = NULL; /* nobody listens any more (messages of the reset below are dropped) */
+    /* After a failed fmi3Reset pythonfmu3's instance is half-released (its exception path
+     * drops references it does not own); its destructor would release them again. */
+    if (w->state != S3_FATAL) {
+        if (pool_put(w, w->resources, reset_inner)) return; /* parked */
+        p_fmi3FreeInstance(w->inner);
+    }
     free(w->token);
+    free(w->resources);
     free(w);
 }
 
@@ -445,7 +446,10 @@ EXPORT fmi3Status fmi3Terminate(fmi3Instance instance) {
 
 EXPORT fmi3Status fmi3Reset(fmi3Instance instance) {
     GUARD("fmi3Reset", IN_ANY)
+    w->holding = 1;
+    w->held[0] = '\0';
     fmi3Status s = forwarded(w, p_fmi3Reset(w->inner));
+    w->holding = 0;
     if (s <= fmi3Warning) {
         w->state = S3_INSTANTIATED;
         w->time = w->t_stop = 0.0;
@@ -453,8 +457,11 @@ EXPORT fmi3Status fmi3Reset(fmi3Instance instance) {
         return s;
     }
     w->state = S3_FATAL;
-    emit(w, fmi3Fatal, "logStatusFatal",
-         "fmi3Reset: the model could not be re-created; only fmi3FreeInstance remains");
+    char text[1400];
+    snprintf(text, sizeof text, "fmi3Reset: the model could not be re-created (%s); the "
+             "instance is unusable, only fmi3FreeInstance remains",
+             w->held[0] ? w->held : "see the message before");
+    emit(w, fmi3Fatal, "logStatusFatal", text);
     return fmi3Fatal;
 }
 
