@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -61,6 +62,19 @@ SENSOR_PARAMS: tuple[ParamSpec, ...] = (
               "time constant of a first-order lag on the measured rope angles and their "
               "rates (angle sensor filter); 0 = none", 0.0, 1.0),
 )
+
+
+def first_order_lag(y0: Sequence[float], u0: Sequence[float], u1: Sequence[float], h: float,
+                    T: float) -> list[float]:
+    """One step of ``h`` s (> 0) of the lag ``T ẏ = u − y`` (T in s, > 0), exact for an input
+    linear in time from ``u0`` to ``u1`` (first-order hold, module docstring); ``y0`` the
+    outputs at the start. Element-wise over the sequences; returns the outputs at the end."""
+    e = math.exp(-h / T)
+    out = []
+    for y, a, u in zip(y0, u0, u1, strict=True):
+        rT = (u - a) / h * T
+        out.append(u - rT + (y - a + rT) * e)
+    return out
 
 
 class Sensors:
@@ -109,13 +123,7 @@ class Sensors:
 
     def _lag(self, h: float, u1: list[float]) -> list[float]:
         if h > 0.0:
-            T = self.T_lag
-            e = math.exp(-h / T)
-            out = []
-            for y0, u0, u in zip(self._lag_y, self._lag_u, u1, strict=True):
-                rT = (u - u0) / h * T
-                out.append(u - rT + (y0 - u0 + rT) * e)
-            self._lag_y = out
+            self._lag_y = first_order_lag(self._lag_y, self._lag_u, u1, h, self.T_lag)
         self._lag_u = list(u1)
         return list(self._lag_y)
 

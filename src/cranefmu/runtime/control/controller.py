@@ -41,6 +41,13 @@ Real-crane extensions (each off by default):
   transformation then tilts the desired rope so that its horizontal pull balances F̂_e,
   and the inverse dynamics ``m_l ẍ_l,d`` lose the part the force supplies. A constant
   force on the load then leaves no steady-state error.
+  Its measurements are made consistent with a lagging angle sensor
+  (``model_angle_sensor_lag``), a notch at the modelled bounce keeps the rope's bounce out
+  of the estimate (``load_force_notch_zeta``), and the friction feedforward runs at the
+  planned speed without the lean against F̂ (whose rate would flip it at rest).
+* Coulomb form of the friction observers (``axis_observer_coulomb``,
+  ``skew_observer_coulomb``, :class:`.observer.CoulombForm`): the estimate flips with
+  the direction of motion, as the friction it stands for does.
 * Elastic rope (``model_rope_EA`` > 0): the load distance is taken as
   ``l_rope (1 + F_rope/EA)`` (static stretch), so the hoist lowers the load to the
   desired height and not the unstretched rope.
@@ -82,6 +89,7 @@ from ..drive import DriveModel
 from ..errors import DesignConditionError, InputError, ParameterError, TrajectoryError
 from ..friction import friction_force
 from ..params import validate
+from ..sensors import first_order_lag
 from . import bridge
 from .controller_params import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, CONTROLLER_PARAMS
 from .feedforward import (
@@ -93,7 +101,7 @@ from .feedforward import (
     yaw_torque_feedforward,
 )
 from .hoist import HoistController
-from .observer import DisturbanceObserver, LoadMassEstimator
+from .observer import CoulombForm, DisturbanceObserver, LoadMassEstimator, Notch
 from .pbc import AxisModel, PbcLaw, check_design_conditions, design_conditions_hold
 from .prediction import CommandHistory, predict
 from .scheduling import CONTROL_DESIGN_PARAMS, GainSchedule
@@ -161,6 +169,11 @@ class CraneController:
         self.obs_y = DisturbanceObserver(p["observer_pole_y"], p["observer_limit_y"])
         self.obs_c = DisturbanceObserver(p["observer_pole_x"], p["observer_limit_x"])
         self.obs_d = DisturbanceObserver(p["observer_pole_skew"], p["observer_limit_skew"])
+        #: Observers whose estimate is used in Coulomb form (trolley "y", centre "c",
+        #: skew "d").
+        keys = ("y", "c") * (p["axis_observer_coulomb"] != 0.0) + ("d",) * (
+            p["skew_observer_coulomb"] != 0.0)
+        self.coulomb = {k: CoulombForm(p["model_friction_v_smooth"]) for k in keys}
         self.mass = LoadMassEstimator(p["m_load_tau"], p["m_load_min"], p["m_load_max"], self.g)
         self.hoist = HoistController(p["k_hoist"], p["k_hoist_i"], p["model_T_hoist"],
                                      p["v_hoist_max"], p["hoist_integral_limit"])
@@ -182,6 +195,17 @@ class CraneController:
         #: Filtered load force (x, y), each [F, dF/dt, d²F/dt²] (N, N/s, N/s²).
         self.load_filter = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
         self.rope_EA = p["model_rope_EA"]
+        self.T_angle = p["model_angle_sensor_lag"]
+        #: Lag of the load observer's unlagged signals (v_xk, v_y, F_rope): outputs and the
+        #: inputs at the last sample (m/s, m/s, N); empty until the first sample.
+        self._lag_obs: list[list[float]] = []
+        #: Notch at the modelled rope bounce on the load-force estimate (None: off).
+        self.notch = (Notch(p["load_force_notch_zeta"], 2)
+                      if p["load_force_notch_zeta"] > 0.0 and self.rope_EA > 0.0 else None)
+        #: The load-force estimate after the notch (x, y) [N].
+        self._F_load = (0.0, 0.0)
+        #: Trolley speed (x, y) of the desired state's lean against F̂ [m/s].
+        self._lean_rate = (0.0, 0.0)
         #: Tension the rope stretch is computed from (desired tension of the last sample) [N].
         self._T_rope = 0.0
         self.drives: dict[str, DriveModel] = {}
@@ -200,6 +224,11 @@ class CraneController:
                 "stribeck": p[f"{pre}_stribeck"], "v_stribeck": p[f"{pre}_v_stribeck"],
                 "v_smooth": p["model_friction_v_smooth"]}
 
+    def _observed(self, key: str, obs: DisturbanceObserver, v: float) -> float:
+        """Disturbance [N] to compensate at the speed ``v`` (m/s): the estimate of ``obs``
+        or, in Coulomb form, :meth:`.observer.CoulombForm.value`."""
+        return self.coulomb[key].value(v) if key in self.coulomb else obs.d_hat
+
     def friction_model(self, drive: str, v: float) -> float:
         """The controller's friction model of ``drive`` at velocity ``v`` (m/s), in N."""
         return friction_force(v, *self._fric_args[drive])
@@ -217,7 +246,13 @@ class CraneController:
         self.obs_y.reset(self.m_k * inputs["v_trolley"])
         self.obs_c.reset(p_c)
         self.obs_d.reset(p_d)
+        for c in self.coulomb.values():
+            c.c = 0.0
         if self.load_obs:
+            self._lag_obs = []
+            self._F_load = (0.0, 0.0)
+            if self.notch is not None:
+                self.notch.reset()
             (plx, ply), self._rope_load = self._load_terms(inputs)
             self.obs_lx.reset(plx)
             self.obs_ly.reset(ply)
@@ -265,18 +300,23 @@ class CraneController:
         """Estimated horizontal force on the load (x, y) in N (0 without its observer)."""
         if not self.load_obs:
             return 0.0, 0.0
+        if self.notch is not None:
+            return self._F_load
         return -self.obs_lx.d_hat, -self.obs_ly.d_hat
 
     def get_state(self) -> dict[str, Any]:
         """JSON-able hidden state (observers, mass filter, held outputs, step bookkeeping)."""
         return {"obs_y": self.obs_y.get_state(), "obs_c": self.obs_c.get_state(),
                 "obs_d": self.obs_d.get_state(), "mass": self.mass.get_state(),
+                "coulomb": {k: c.c for k, c in self.coulomb.items()},
                 "hoist": self.hoist.get_state(),
                 "held": dict(self._held), "since": self._since, "last": dict(self._last),
                 "obs_lx": self.obs_lx.get_state(), "obs_ly": self.obs_ly.get_state(),
                 "rope_load": list(self._rope_load), "history": self.history.get_state(),
                 "load_filter": [list(f) for f in self.load_filter],
                 "T_rope": self._T_rope, "dt_last": self._dt_last,
+                "lag_obs": [list(v) for v in self._lag_obs], "F_load": list(self._F_load),
+                "notch": None if self.notch is None else self.notch.get_state(),
                 "drives": {k: d.get_state() for k, d in self.drives.items()}}
 
     def set_state(self, state: Mapping[str, Any]) -> None:
@@ -284,6 +324,8 @@ class CraneController:
         self.obs_y.set_state(state["obs_y"])
         self.obs_c.set_state(state["obs_c"])
         self.obs_d.set_state(state["obs_d"])
+        for k, c in self.coulomb.items():
+            c.c = float(state["coulomb"][k])
         self.mass.set_state(state["mass"])
         self.hoist.set_state(state["hoist"])
         self._held = {k: float(v) for k, v in state["held"].items()}
@@ -297,6 +339,11 @@ class CraneController:
         self.history.set_state(state["history"])
         self._T_rope = float(state["T_rope"])
         self._dt_last = float(state["dt_last"])
+        self._lag_obs = [[float(x) for x in v] for v in state["lag_obs"]]
+        fx, fy = state["F_load"]
+        self._F_load = (float(fx), float(fy))
+        if self.notch is not None:
+            self.notch.set_state(state["notch"])
         for k, d in self.drives.items():
             d.set_state(state["drives"][k])
 
@@ -337,16 +384,30 @@ class CraneController:
         out["l_rope"] = m["l_rope"] * (1.0 + max(self._T_rope, 0.0) / self.rope_EA)
         return out
 
-    def _load_terms(self, m: Mapping[str, float]
+    def _load_terms(self, m: Mapping[str, float], dt: float = 0.0
                     ) -> tuple[tuple[float, float], tuple[float, float]]:
         """Horizontal load momentum ``m̂_l v_l`` (x, y) in kg·m/s from the measurements
-        (interface angle definitions) and the rope force on the load ``−T e`` (x, y) in N."""
+        (interface angle definitions) and the rope force on the load ``−T e`` (x, y) in N.
+
+        With ``model_angle_sensor_lag`` = T_a > 0 the rope angles and rates arrive through
+        the lag ``T_a ẏ = u − y``; the trolley velocities and the rope force, which do not,
+        are passed through the same lag (advanced by ``dt`` s, 0 = reset), so that every
+        term of ``ṗ_l = −T e_h + F_e`` is seen through one filter and the observer
+        estimates the lagged force instead of mistaking the sensor's phase for a force."""
         F, px, py = m["F_rope"], m["phi_x"], m["phi_y"]
         ln, lnd, wx, wy = m["l_rope"], m["v_rope"], m["omega_x"], m["omega_y"]
         sx, cx, sy, cy = math.sin(px), math.cos(px), math.sin(py), math.cos(py)
         y, v_y = m["y_trolley"], m["v_trolley"]
         v_xk = bridge.trolley_x_rate(m["x_bridge_right"], m["x_bridge_left"],
                                      m["v_bridge_right"], m["v_bridge_left"], y, v_y, self.l_b)
+        if self.T_angle > 0.0:
+            u = [v_xk, v_y, F]
+            if not self._lag_obs or dt <= 0.0:
+                self._lag_obs = [list(u), list(u)]
+            else:
+                self._lag_obs = [first_order_lag(self._lag_obs[0], self._lag_obs[1], u, dt,
+                                                 self.T_angle), u]
+            v_xk, v_y, F = self._lag_obs[0]
         v_lx = v_xk + lnd * sx * cy + ln * (cx * cy * wx - sx * sy * wy)
         v_ly = v_y + lnd * sy + ln * cy * wy
         m_l = self.mass.m_hat
@@ -363,11 +424,18 @@ class CraneController:
             last = {**last, **{k: past[k] for k in ("F_y", "F_r", "F_l", "ffc_y", "ffc_r",
                                                     "ffc_l")}}
         if self.load_obs:
-            (plx, ply), rope_load = self._load_terms(m)
+            (plx, ply), rope_load = self._load_terms(m, dt)
             rx0, ry0 = self._rope_load
             self.obs_lx.update(dt, plx, 0.5 * (rx0 + rope_load[0]))
             self.obs_ly.update(dt, ply, 0.5 * (ry0 + rope_load[1]))
             self._rope_load = rope_load
+            if self.notch is not None:
+                # Bounce k = EA/l against the load: ω_b = sqrt(EA/(l m̂_l)), kept below
+                # Nyquist.
+                w_b = min(math.sqrt(self.rope_EA / (m["l_rope"] * self.mass.m_hat)),
+                          2.5 / dt)
+                fx, fy = self.notch.update(dt, w_b, [-self.obs_lx.d_hat, -self.obs_ly.d_hat])
+                self._F_load = (fx, fy)
             w = self.p["load_force_filter_pole"]
             for f, F_hat in zip(self.load_filter, self.load_force_hat(), strict=True):
                 # Critically damped f̈ = w² (F̂ − f) − 2 w ḟ, symplectic Euler (w dt << 1).
@@ -384,6 +452,11 @@ class CraneController:
         self.obs_y.update(dt, self.m_k * m["v_trolley"], u_y)
         self.obs_c.update(dt, p_c, u_c)
         self.obs_d.update(dt, p_d, u_d)
+        v_c = 0.5 * (m["v_bridge_right"] + m["v_bridge_left"])
+        for k, obs, v in (("y", self.obs_y, m["v_trolley"]), ("c", self.obs_c, v_c),
+                          ("d", self.obs_d, v_c)):
+            if k in self.coulomb:
+                self.coulomb[k].update(dt, obs, v)
 
     def _check_measurements(self, t: float, m: Mapping[str, float]) -> None:
         """Refuse measurements the design model cannot describe (InputError with the time)."""
@@ -405,6 +478,10 @@ class CraneController:
             if self.load_obs:
                 k = 1.0 / self.mass.m_hat
                 fx, fy = self.load_filter
+                # Trolley speed of the lean, −z (dF̂/dt/m̂_l)/(z̈ + g) per axis (m/s; see
+                # the friction feedforward in _sample).
+                c = -m["z_ref"] * k / (m["z_ref_d2"] + self.g)
+                self._lean_rate = (c * fx[1], c * fy[1])
                 # Value and rate: the filtered acceleration would carry the estimate's
                 # noise times the filter pole squared into the drive forces.
                 ds = state_transformation(m, self.g, ((k * fx[0], k * fx[1], 0.0),
@@ -454,8 +531,15 @@ class CraneController:
         upbc_y = law_y.u(y, m["phi_y"], v_y, m["omega_y"], ds.y_k.d0, ds.phi_y.d0)
         uff_y = u_ff(mod_y, g_y, ds.y_k, ds.phi_y, law=law_y)
         uid_y = inverse_dynamics_y(self.m_k, m_l, ds.y_k.d2, ds.a_load[1])
-        uffc_y = self.friction_model("trolley", ds.y_k.d1)
-        udc_y = self.obs_y.d_hat
+        # Friction feedforward at the planned speed: without the lean against the estimated
+        # load force, whose rate (its estimate's noise) would flip the Coulomb term at
+        # standstill (ẏ_k,d holds −l/(m̂_l g) dF̂/dt, eq. 24 with the offset).
+        v_fx, v_fy = ds.x_k.d1, ds.y_k.d1
+        if self.load_obs:
+            v_fx += self._lean_rate[0]
+            v_fy += self._lean_rate[1]
+        uffc_y = self.friction_model("trolley", v_fy)
+        udc_y = self._observed("y", self.obs_y, m["v_trolley"])
         F_y = _clamp(upbc_y + uff_y + uid_y + uffc_y + udc_y, p["F_trolley_max"])
 
         # x-axis (bridge + trolley), x_k from eq. (26).
@@ -466,15 +550,16 @@ class CraneController:
         upbc_x = law_x.u(x_k, m["phi_x"], v_xk, m["omega_x"], ds.x_k.d0, ds.phi_x.d0)
         uff_x = u_ff(mod_x, g_x, ds.x_k, ds.phi_x, law=law_x)
         uid_x = inverse_dynamics_x(self.m_b, self.m_k, m_l, ds.x_k.d2, ds.a_load[0])
-        ffc_r = self.friction_model("bridge_right", ds.x_k.d1)
-        ffc_l = self.friction_model("bridge_left", ds.x_k.d1)
+        ffc_r = self.friction_model("bridge_right", v_fx)
+        ffc_l = self.friction_model("bridge_left", v_fx)
         skew = xl - xr
         m_phi = (bridge.sync_pd(skew / self.l_b, (vl - vr) / self.l_b, p["sync_K_p"],
                                 p["sync_K_d"])
                  + yaw_torque_feedforward(self.m_k, m_l, y, ds.x_k.d2, ds.a_load[0]))
         u_r, u_l = bridge.force_split(upbc_x + uff_x + uid_x, m_phi, self.l_b)
         # Observed disturbances of centre (sum) and skew (half difference) -> per drive.
-        d_c, d_d = self.obs_c.d_hat, self.obs_d.d_hat
+        d_c = self._observed("c", self.obs_c, 0.5 * (vr + vl))
+        d_d = self._observed("d", self.obs_d, 0.5 * (vr + vl))
         F_r, F_l = bridge.limit_forces(u_r + ffc_r + 0.5 * d_c - d_d,
                                        u_l + ffc_l + 0.5 * d_c + d_d, p["F_bridge_max"])
 

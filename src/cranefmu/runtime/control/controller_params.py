@@ -54,6 +54,15 @@ _LOOP_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("observer_limit_skew", 5000.0, "N",
               "clamp of the skew disturbance estimate (half the drive force difference)",
               0.0, 1e7),
+    ParamSpec("skew_observer_coulomb", 0.0, "1",
+              "1: the skew observer's estimate (half the drives' friction difference) is "
+              "kept as a Coulomb coefficient times the smoothed sign of the bridge speed, so "
+              "that it flips when the bridge reverses; 0: a force held constant", 0.0, 1.0),
+    ParamSpec("axis_observer_coulomb", 0.0, "1",
+              "1: the trolley and bridge-centre observers' estimates are kept as Coulomb "
+              "coefficients times the smoothed sign of their speed (they flip when the "
+              "drive reverses; no compensation at rest); 0: forces held constant",
+              0.0, 1.0),
     ParamSpec("sync_K_p", 6.0e6, "N*m/rad",
               "synchronisation PD: proportional gain K_p,GLR on the skew angle", 0.0, 1e10),
     ParamSpec("sync_K_d", 6.0e5, "N*m*s/rad",
@@ -82,6 +91,10 @@ _LOOP_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("load_force_filter_pole", 20.0, "1/s",
               "double pole of the filter that gives the estimated load force its rate and "
               "acceleration (for the state transformation)", 0.1, 1e3),
+    ParamSpec("load_force_notch_zeta", 0.0, "1",
+              "damping of a notch on the load-force estimate at the modelled rope bounce "
+              "sqrt(model_rope_EA/(l m_load)) (needs model_rope_EA > 0); 0 = no notch",
+              0.0, 2.0),
     ParamSpec("model_T_drive", 0.0, "s",
               "controller model: time constant of the force drives (first-order lag); the "
               "observers and the latency prediction use the force the modelled drive "
@@ -89,6 +102,11 @@ _LOOP_PARAMS: tuple[ParamSpec, ...] = (
               0.0, 10.0),
     ParamSpec("model_T_dead", 0.0, "s", "controller model: dead time of the force drives",
               0.0, 1.0),
+    ParamSpec("model_angle_sensor_lag", 0.0, "s",
+              "controller model: time constant of the rope-angle sensor's first-order lag; "
+              "the load-force observer passes the trolley velocities and the rope force "
+              "through the same lag, so that its momentum balance stays consistent; "
+              "0 = no lag", 0.0, 1.0),
     ParamSpec("model_rope_EA", 0.0, "N",
               "controller model: axial stiffness EA of the reeving (load distance taken as "
               "l_rope (1 + F_rope/EA)); 0 = rigid rope", 0.0, 1e10),
