@@ -2,14 +2,16 @@
 drive lag exceed what the controller assumes (10 ms, 20 ms), in closed loop in-process
 (:class:`cranefmu.tools.closed_loop.ClosedLoop`, plant at 1 ms, controller at its 4 ms).
 
-The skew loop ``m_b/12 ẍ_d = −(K_p x_d + K_d ẋ_d)/l_br²`` behind ~19 ms of delay and a 20 ms
-drive lag has about 4° phase margin with the former gains (6e6 N·m/rad, 3e5 N·m·s/rad) and
-about 23° with the config's (3e6, 4.5e5); at 16 ms latency and 33 ms lag the former let the
-skew exceed the 5 mm target, the config's keep it within.
+The worst corner of ``sweep_realistic_mc.toml`` is 20 ms latency with 40 ms drive lag
+(twice the modelled values). There the config's design keeps the bridge synchronised
+(measured: skew 4.3 mm, 3-D error 15 mm), while the former design (:data:`FORMER`) loses
+it at about 10 s. The linear delay margins of the
+skew loop behind these gains are in ``tests/test_realistic_design.py``.
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +20,7 @@ import pytest
 from cranefmu.cosim.config import read_toml
 from cranefmu.runtime.control.controller import CraneController
 from cranefmu.runtime.drive import DriveModel
+from cranefmu.runtime.errors import WorkspaceLimitError
 from cranefmu.runtime.plant import CranePlantModel
 from cranefmu.runtime.trajectory import Trajectory
 from cranefmu.tools.closed_loop import ClosedLoop
@@ -25,30 +28,68 @@ from cranefmu.tools.closed_loop import ClosedLoop
 CONFIG = Path(__file__).resolve().parents[1] / "sim_configs" / "realistic_xyz.toml"
 DRIVES = (("F_trolley", "drive_trolley"), ("F_bridge_right", "drive_bridge_right"),
           ("F_bridge_left", "drive_bridge_left"))
+#: The controller design realistic_xyz.toml had before (default PBC poles, a faster
+#: load-force observer without the angle-lag model and the notch, friction observers
+#: holding a constant force, stiffer sync gains).
+FORMER = {"sync_K_p": 3.0e6, "sync_K_d": 4.5e5, "axis_observer_coulomb": 0.0,
+          "skew_observer_coulomb": 0.0, "pbc_f_pos": 1.2, "pbc_f_sway": 1.0,
+          "observer_pole_load": 20.0, "model_angle_sensor_lag": 0.0,
+          "load_force_notch_zeta": 0.0}
 
 pytestmark = pytest.mark.slow
 
 
-def max_skew(controller: dict[str, Any], latency: float, drive_lag: float) -> float:
-    """Largest true skew |x_bl − x_br| (m) of the realistic scenario, plant latency and drive
-    lag replaced, the controller's parameters updated with ``controller``."""
+def run(controller: dict[str, Any], latency: float, drive_lag: float,
+        plant: dict[str, Any] | None = None) -> dict[str, float]:
+    """The realistic scenario in-process with the plant's latency and drive lag replaced,
+    the plant's and the controller's parameters updated with ``plant``, ``controller``.
+
+    Returns ``skew``, the largest true skew |x_bl − x_br| (m; inf when the plant stops at
+    its skew limit: synchronisation lost), and ``force_error``, the rms error (N) of the
+    load-force estimate along y at rest after the last waypoint (t ≥ 28 s)."""
     cfg = read_toml(CONFIG)
     fmus = cfg["fmus"]
-    plant = CranePlantModel(**{**fmus["plant"]["parameters"], "sensor_delay": latency})
+    pl = CranePlantModel(**{**fmus["plant"]["parameters"], "sensor_delay": latency,
+                            **(plant or {})})
     ctrl = CraneController(**{**fmus["controller"]["parameters"], **controller})
     drives = {k: DriveModel(**{**fmus[n]["parameters"], "T_drive": drive_lag})
               for k, n in DRIVES}
     traj = Trajectory.from_path(fmus["trajectory"]["parameters"]["path"])
-    loop = ClosedLoop(plant, ctrl, traj, cfg["simulation"]["step"], drives=drives)
-    skew = 0.0
-    for _ in loop.run(int(round(cfg["simulation"]["stop"] / cfg["simulation"]["step"]))):
-        skew = max(skew, abs(plant.x[1] - plant.x[0]))
-    return skew
+    h = cfg["simulation"]["step"]
+    loop = ClosedLoop(pl, ctrl, traj, h, drives=drives)
+    skew, err = 0.0, []
+    try:
+        for t in loop.run(int(round(cfg["simulation"]["stop"] / h))):
+            skew = max(skew, abs(pl.x[1] - pl.x[0]))
+            if t >= 28.0:
+                err.append(ctrl.load_force_hat()[1] - pl.load_force.force()[1])
+    except WorkspaceLimitError as exc:
+        assert "skew" in str(exc)
+        return {"skew": math.inf, "force_error": math.inf}
+    return {"skew": skew, "force_error": math.sqrt(sum(e * e for e in err) / len(err))}
 
 
-def test_sync_gains_keep_the_skew_with_latency_and_drive_lag_above_the_model() -> None:
-    assert max_skew({}, 0.016, 0.033) <= 0.005  # measured 3.0 mm
+def test_design_keeps_the_bridge_synchronised_at_twice_the_modelled_latency_and_lag() -> None:
+    assert run({}, 0.02, 0.04)["skew"] <= 0.006  # measured 4.3 mm
 
 
-def test_former_sync_gains_lose_the_skew_target_there() -> None:
-    assert max_skew({"sync_K_p": 6.0e6, "sync_K_d": 3.0e5}, 0.016, 0.033) > 0.005
+def test_former_design_loses_the_synchronisation_there() -> None:
+    assert run(FORMER, 0.02, 0.04)["skew"] == math.inf
+
+
+def test_bounce_notch_keeps_a_rope_half_as_stiff_as_modelled_stable() -> None:
+    # A softer rope bounces lower than the notch (2.9 Hz against 4 Hz at 3.5 m); with the
+    # notch the loop through the load-force estimate stays stable, without it the bounce
+    # grows and takes the bridge with it. Latency 5 ms, drive lag 40 ms, no gusts.
+    soft = {"rope_EA": 2.3e6, "gust_std": 0.0}
+    assert run({}, 0.005, 0.04, soft)["skew"] <= 0.005  # measured 1.9 mm
+    assert run({"load_force_notch_zeta": 0.0}, 0.005, 0.04, soft)["skew"] == math.inf
+
+
+def test_angle_lag_model_keeps_the_nominal_loop_stable() -> None:
+    # Without the 5 ms angle-sensor lag in its model the load-force observer reads the
+    # sensor's phase as a force, and the loop through the drives, fast now with the stiffer
+    # PBC poles, oscillates until the bridge loses its synchronisation.
+    nominal = run({}, 0.01, 0.02)
+    assert nominal["skew"] <= 0.005 and nominal["force_error"] < 15.0  # 2.3 mm, 10.3 N
+    assert run({"model_angle_sensor_lag": 0.0}, 0.01, 0.02)["skew"] == math.inf
