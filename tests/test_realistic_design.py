@@ -110,7 +110,7 @@ def test_skew_loop_delay_margin_of_the_config_gains() -> None:
     # Loop delay: latency + drive dead time + half a 4 ms sample; the drives' lag.
     nominal = skew_phase_margin(K_p, K_d, 0.010 + 0.005 + 0.002, 0.020)
     corner = skew_phase_margin(K_p, K_d, 0.020 + 0.005 + 0.002, 0.040)
-    assert nominal > 35.0 and corner > 20.0  # 43 and 26 deg
+    assert nominal > 35.0 and corner > 20.0  # 42 and 26 deg
     # The former gains 3e6/4.5e5 had half of that margin at the corner, 6e6/3e5 none.
     assert skew_phase_margin(3.0e6, 4.5e5, 0.027, 0.040) < 15.0
     assert skew_phase_margin(6.0e6, 3.0e5, 0.027, 0.040) < 0.0
