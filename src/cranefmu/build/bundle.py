@@ -2,11 +2,15 @@
 
 Each FMU carries a copy of :data:`RUNTIME_DIR` (the FMU runtime, bundled whole) under a
 build-specific name, ``cranefmu_<version>_<hash>``, where the hash covers every bundled
-source file and the pythonfmu version. pythonfmu FMUs run in the importing process's
+source file, the pythonfmu version and the variant (interpreted, or compiled with which
+Cython, compiler flags and Python, :mod:`cranefmu.build.compile`), so a compiled and an
+interpreted build never share a name. pythonfmu FMUs run in the importing process's
 Python and share ``sys.modules``; with a unique name, an FMU built from one version of
 cranefmu never runs another version's code, while FMUs built from the same sources share
 one copy. The first FMU loaded in a process provides the package for all FMUs with that
-tag, so every FMU of one build bundles the same file set.
+tag, so every FMU of one build bundles the same file set: :func:`stage_bundle` prepares
+(and compiles) the package once per build, and every FMU of the build, FMI 2.0 and 3.0,
+ships that one.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from typing import Any
 from .. import __version__
 from ..runtime.fmus import FMU_MODULES, fmu_class
 from ..runtime.fmus.base import PYTHONFMU_VERSION
+from .compile import compile_package, compile_support, variant_key
 from .native import NativeSupport, native_support
 
 #: The FMU runtime: bundled whole into every FMU (and nothing else is).
@@ -50,17 +55,85 @@ def bundled_files() -> list[Path]:
             if "__pycache__" not in p.relative_to(RUNTIME_DIR).parts]
 
 
-def package_tag() -> str:
+def build_variant(compiled: bool | None = None) -> str:
+    """The variant text of a build: ``"interpreted"`` or the compiled variant's key.
+
+    Args:
+        compiled: True/False; None (default) compiles when Cython and a C compiler exist.
+
+    Raises:
+        RuntimeError: ``compiled=True`` without Cython or a C compiler.
+    """
+    support = compile_support()
+    if compiled is None:
+        compiled = support.enabled
+    if not compiled:
+        return "interpreted"
+    if not support.enabled:
+        raise RuntimeError("cannot compile the runtime: " + "; ".join(support.notes))
+    return variant_key(support)
+
+
+def package_tag(variant: str | None = None) -> str:
     """Name under which this version of the package is bundled, e.g. ``cranefmu_0_1_0_ab12cd34``.
 
-    The hash covers the relative path and content of every bundled file and the pythonfmu
-    version, so any change to code that runs inside an FMU gives a new name.
+    The hash covers the relative path and content of every bundled file, the pythonfmu
+    version and the ``variant`` (:func:`build_variant`; None: that of a default build on
+    this machine), so any change to code that runs inside an FMU gives a new name.
     """
-    h = hashlib.sha256(f"pythonfmu {PYTHONFMU_VERSION}\n".encode())
+    if variant is None:
+        variant = build_variant()
+    h = hashlib.sha256(f"pythonfmu {PYTHONFMU_VERSION}\nvariant {variant}\n".encode())
     for p in bundled_files():
         h.update(p.relative_to(RUNTIME_DIR).as_posix().encode() + b"\0")
         h.update(p.read_bytes() + b"\0")
     return f"cranefmu_{__version__.replace('.', '_')}_{h.hexdigest()[:8]}"
+
+
+@dataclass(frozen=True)
+class Bundle:
+    """The runtime package as every FMU of one build ships it (:func:`stage_bundle`).
+
+    Attributes:
+        tag: The package name, :func:`package_tag` of the variant.
+        variant: ``"interpreted"`` or the compiled variant's key (:func:`build_variant`).
+        extensions: The compiled modules: path inside the package -> file (none when
+            interpreted).
+    """
+
+    tag: str
+    variant: str
+    extensions: dict[str, Path]
+
+    @property
+    def compiled(self) -> bool:
+        """True when the bundle ships compiled modules next to the sources."""
+        return self.variant != "interpreted"
+
+
+def stage_bundle(folder: Path, compiled: bool | None = None) -> Bundle:
+    """Prepare the bundle of one build in ``folder`` (kept by the caller until the build's
+    FMUs are written): the sources and, unless interpreted, every compiled module
+    (:func:`cranefmu.build.compile.compile_package`, once for all FMUs of the build).
+
+    Args:
+        folder: An empty scratch folder.
+        compiled: As :func:`build_variant`.
+
+    Raises:
+        cranefmu.build.compile.CompileError: Cython or the C compiler failed.
+    """
+    variant = build_variant(compiled)
+    tag = package_tag(variant)
+    if variant == "interpreted":
+        return Bundle(tag, variant, {})
+    pkg = Path(folder) / tag
+    for src in bundled_files():
+        dst = pkg / src.relative_to(RUNTIME_DIR)
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(src, dst)
+    built = compile_package(pkg, compile_support())
+    return Bundle(tag, variant, {p.relative_to(pkg).as_posix(): p for p in built})
 
 
 def available_fmus() -> list[str]:
@@ -84,12 +157,15 @@ def check_pythonfmu() -> None:
         )
 
 
-def build_raw(build: Callable[[Path, list[Path]], Path], tmpd: Path, tag: str, script: str,
-              source: str) -> Path:
-    """Stage the bundled package and the entry module ``script`` (text ``source``) in
-    ``tmpd`` and run an FMI library's builder on them, ``build(entry, project_files) ->
-    FMU``; the process's ``sys.path`` and ``sys.modules`` are left as they were (the
-    builder imports the entry module and the bundle)."""
+def build_raw(build: Callable[[Path, list[Path]], Path], tmpd: Path, bundle: Bundle,
+              script: str, source: str) -> Path:
+    """Stage the bundled package's sources and the entry module ``script`` (text
+    ``source``) in ``tmpd``, run an FMI library's builder on them, ``build(entry,
+    project_files) -> FMU``, and add the bundle's compiled modules to the FMU next to their
+    sources. The process's ``sys.path`` and ``sys.modules`` are left as they were (the
+    builder imports the entry module and the bundle, from the sources only: the compiled
+    modules are never loaded into the building process)."""
+    tag = bundle.tag
     pkg = tmpd / tag
     for src in bundled_files():
         dst = pkg / src.relative_to(RUNTIME_DIR)
@@ -99,11 +175,17 @@ def build_raw(build: Callable[[Path, list[Path]], Path], tmpd: Path, tag: str, s
     entry.write_text(source)
     saved_path = list(sys.path)
     try:
-        return build(entry, [pkg])
+        raw = build(entry, [pkg])
     finally:
         sys.path[:] = saved_path
         for mod in [m for m in sys.modules if m == entry.stem or m.startswith(tag)]:
             del sys.modules[mod]
+    if bundle.extensions:
+        # Stored: rewrite_fmu compresses every member once more anyway.
+        with zipfile.ZipFile(raw, "a", zipfile.ZIP_STORED) as z:
+            for rel, path in bundle.extensions.items():
+                z.write(path, f"resources/{tag}/{rel}")
+    return raw
 
 
 def rewrite_fmu(raw: Path, dest: Path,
@@ -115,7 +197,10 @@ def rewrite_fmu(raw: Path, dest: Path,
                                                       zipfile.ZIP_DEFLATED) as zout:
         for info in zin.infolist():
             for name, data in change(info.filename, zin.read(info.filename)):
-                zout.writestr(name, data)
+                # Compiled modules (megabytes of them): the fastest level, which takes a
+                # quarter of the time of the default for 10 % more bytes.
+                zout.writestr(name, data, compresslevel=1 if name.endswith(".so")
+                              and name.startswith("resources/") else None)
     os.replace(tmp_dest, dest)
     return dest
 
@@ -148,15 +233,62 @@ def _use_own_copy(tag, entry):
 '''
 
 
-def entry_script(name: str, tag: str, script: str) -> str:
-    """Source of the FMI 2.0 entry module ``script`` of FMU ``name`` bundling package ``tag``."""
+#: Entry-module lines that import ``fmu_class`` from a compiled bundle as ``_fmu_class``:
+#: when an extension module cannot load (another libc, a damaged file; another Python
+#: never sees them, their suffix is not its own), the whole bundle is imported from its
+#: sources instead and the reason kept for the log (``runtime/variant.py``).
+_COMPILED_IMPORT = '''
+def _sources_only(tag, reason):
+    """Import the bundle ``tag`` from its .py files from now on (this process)."""
+    import importlib.machinery as mach
+    import sys
+
+    class SourcesOnly:
+        @staticmethod
+        def find_spec(fullname, path=None, target=None):
+            if fullname != tag and not fullname.startswith(tag + "."):
+                return None
+            details = (mach.SourceFileLoader, mach.SOURCE_SUFFIXES)
+            for entry in (path if path is not None else sys.path):
+                spec = mach.FileFinder(entry, details).find_spec(fullname)
+                if spec is not None:
+                    return spec
+            return None
+
+    for mod in [m for m in sys.modules if m == tag or m.startswith(tag + ".")]:
+        del sys.modules[mod]
+    if not any(getattr(f, "cranefmu_tag", None) == tag for f in sys.meta_path):
+        SourcesOnly.cranefmu_tag = tag
+        sys.meta_path.insert(0, SourcesOnly)
+    __import__(tag).COMPILED_FALLBACK = reason
+
+
+try:
+    from {tag}.fmus import fmu_class as _fmu_class
+except ImportError as _exc:
+    _sources_only("{tag}", f"{{type(_exc).__name__}}: {{_exc}}")
+    from {tag}.fmus import fmu_class as _fmu_class  # noqa: E402
+'''
+
+
+def import_fmu_class(tag: str, compiled: bool) -> str:
+    """Entry-module lines that import the bundle's ``fmu_class`` as ``_fmu_class`` (the
+    FMI 2.0 and the FMI 3.0 entry modules), with the fallback to the sources when the
+    bundle is ``compiled`` (:data:`_COMPILED_IMPORT`)."""
+    if compiled:
+        return _COMPILED_IMPORT.format(tag=tag)
+    return f"from {tag}.fmus import fmu_class as _fmu_class  # noqa: E402\n"
+
+
+def entry_script(name: str, tag: str, script: str, compiled: bool = False) -> str:
+    """Source of the FMI 2.0 entry module ``script`` of FMU ``name`` bundling package
+    ``tag`` (``compiled``: the bundle ships compiled modules)."""
     return f'''"""FMU entry module: {name} from {tag}."""
 {ENTRY_PRELUDE}
 {USE_OWN_COPY}
 
 _use_own_copy("{tag}", "{script}")
-from {tag}.fmus import fmu_class as _fmu_class  # noqa: E402
-
+{import_fmu_class(tag, compiled)}
 {name} = _fmu_class("{name}", 2)
 '''
 
@@ -165,15 +297,20 @@ from {tag}.fmus import fmu_class as _fmu_class  # noqa: E402
 class FmuBuild:
     """What building one FMU of either FMI version starts from (:func:`prepare_build`)."""
 
-    tag: str  # the bundle name, package_tag()
+    bundle: Bundle  # the runtime package the FMU ships
     cls: Any  # the FMU class of the model for this FMI version
     support: NativeSupport
     use_native: bool  # ship the native Linux wrapper in front of the library's binary
     out_dir: Path  # exists
 
+    @property
+    def tag(self) -> str:
+        """The bundle name."""
+        return self.bundle.tag
+
 
 def prepare_build(name: str, out_dir: Path | str, native: bool | None,
-                  fmi_version: int) -> FmuBuild:
+                  fmi_version: int, bundle: Bundle) -> FmuBuild:
     """Check the model name, decide on the native wrapper (None: when a compiler exists)
     and create ``out_dir``: the steps both FMI versions' builders share."""
     if name not in FMU_MODULES:
@@ -181,5 +318,5 @@ def prepare_build(name: str, out_dir: Path | str, native: bool | None,
     support = native_support()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    return FmuBuild(package_tag(), fmu_class(name, fmi_version), support,
+    return FmuBuild(bundle, fmu_class(name, fmi_version), support,
                     support.enabled if native is None else native, out)

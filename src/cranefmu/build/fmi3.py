@@ -36,7 +36,16 @@ from typing import Any
 
 from .. import __version__
 from . import embedded_python
-from .bundle import USE_OWN_COPY, available_fmus, build_raw, prepare_build, rewrite_fmu
+from .bundle import (
+    USE_OWN_COPY,
+    Bundle,
+    available_fmus,
+    build_raw,
+    import_fmu_class,
+    prepare_build,
+    rewrite_fmu,
+    stage_bundle,
+)
 from .model_description import _fmt, place_units_and_experiment, set_unit_and_range
 from .native import NATIVE_COMMON, NativeSupport, wrapper_bytes
 from .units import Dimension, parse_unit
@@ -174,7 +183,7 @@ def wrapper3_bytes(support: NativeSupport) -> bytes:
 
 # -- building -----------------------------------------------------------------------------
 
-def _entry_script3(name: str, tag: str, script: str) -> str:
+def _entry_script3(name: str, tag: str, script: str, compiled: bool) -> str:
     # pythonfmu3 finds the class by a regular expression over this file: a class statement
     # naming Fmi3Slave among its bases.
     return f'''"""FMU entry module: {name} (FMI 3.0) from {tag}."""
@@ -182,9 +191,7 @@ def _entry_script3(name: str, tag: str, script: str) -> str:
 
 _use_own_copy("{tag}", "{script}")
 from pythonfmu3 import Fmi3Slave  # noqa: E402
-
-from {tag}.fmus import fmu_class as _fmu_class  # noqa: E402
-
+{import_fmu_class(tag, compiled)}
 _{name} = _fmu_class("{name}", 3)
 
 
@@ -193,31 +200,35 @@ class {name}(_{name}, Fmi3Slave):
 '''
 
 
-def build_fmu3(name: str, out_dir: Path | str, native: bool | None = None) -> Path:
+def build_fmu3(name: str, out_dir: Path | str, native: bool | None = None,
+               compiled: bool | None = None, bundle: Bundle | None = None) -> Path:
     """Build one FMI 3.0 FMU.
 
     Args:
         name: Model name, a key of :data:`FMU_MODULES`.
         out_dir: Folder that receives ``<name>.fmu``.
         native: Use the native Linux wrapper; None (default) uses it when a compiler exists.
+        compiled, bundle: As :func:`cranefmu.build.build_fmu` (the compiled runtime).
 
     Returns:
         Path of the FMU written.
     """
     from pythonfmu3.builder import FmuBuilder
 
-    b = prepare_build(name, out_dir, native, 3)
     _check_pythonfmu3()
-    tag, cls, support, use_native = b.tag, b.cls, b.support, b.use_native
     binary = f"binaries/{PLATFORM}/{name}.so"
     with tempfile.TemporaryDirectory(prefix="cranefmu_build3_") as tmp:
         tmpd = Path(tmp)
+        if bundle is None:
+            bundle = stage_bundle(tmpd / "bundle", compiled)
+        b = prepare_build(name, out_dir, native, 3, bundle)
+        tag, cls, support, use_native = b.tag, b.cls, b.support, b.use_native
         # Not the FMI 2.0 entry module's name: both run in one process (a mixed system), and
         # the libraries import the entry module by name.
         script = f"{name}_fmi3_{tag.split('_')[-1]}.py"
         raw = build_raw(lambda entry, files: FmuBuilder.build_FMU(
             entry, dest=tmpd / "raw", project_files=files),
-            tmpd, tag, script, _entry_script3(name, tag, script))
+            tmpd, bundle, script, _entry_script3(name, tag, script, bundle.compiled))
         wrapper = wrapper3_bytes(support) if use_native else None
 
         def change(member: str, data: bytes) -> list[tuple[str, bytes]]:
@@ -236,6 +247,14 @@ def build_fmu3(name: str, out_dir: Path | str, native: bool | None = None) -> Pa
 
 
 def build_all3(out_dir: Path | str, names: list[str] | None = None,
-               native: bool | None = None) -> list[Path]:
-    """Build every FMI 3.0 FMU (or those in ``names``) into ``out_dir``; return their paths."""
-    return [build_fmu3(n, out_dir, native) for n in (names or available_fmus())]
+               native: bool | None = None, compiled: bool | None = None,
+               bundle: Bundle | None = None) -> list[Path]:
+    """Build every FMI 3.0 FMU (or those in ``names``) into ``out_dir``; return their paths
+    (one bundle for all, staged here unless given: ``compiled`` as in
+    :func:`cranefmu.build.build_fmu`)."""
+    names = names or available_fmus()
+    if bundle is not None:
+        return [build_fmu3(n, out_dir, native, bundle=bundle) for n in names]
+    with tempfile.TemporaryDirectory(prefix="cranefmu_bundle3_") as tmp:
+        staged = stage_bundle(Path(tmp), compiled)
+        return [build_fmu3(n, out_dir, native, bundle=staged) for n in names]

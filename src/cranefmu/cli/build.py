@@ -11,7 +11,8 @@ from ..exitcodes import EXIT_OK
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
-    for path in build_all(Path(args.out), args.only or None):
+    for path in build_all(Path(args.out), args.only or None,
+                          compiled=False if args.interpreted else None):
         print(f"built {path}")
     return EXIT_OK
 
@@ -21,4 +22,7 @@ def add_build_commands(sub: Any) -> None:
     p = sub.add_parser("build", help="build the FMUs into fmus/")
     p.add_argument("--out", default="fmus", help="output folder (default: fmus)")
     p.add_argument("--only", nargs="*", help="build only these models (e.g. CranePlant)")
+    p.add_argument("--interpreted", action="store_true",
+                   help="ship the runtime as Python sources only (default: also compiled with "
+                   "Cython when Cython and a C compiler are present)")
     p.set_defaults(func=_cmd_build)

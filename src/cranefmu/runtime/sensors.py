@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -73,7 +74,7 @@ class Sensors:
         true0: True values of the measured outputs at ``t0``, in :data:`MEASURED` order.
     """
 
-    def __init__(self, p: dict[str, float], t0: float, true0: list[float]) -> None:
+    def __init__(self, p: dict[str, float], t0: float, true0: Sequence[float]) -> None:
         self._noise_std = [p[std] for _, std, _ in MEASURED]
         self._quant = [p[q] if q else 0.0 for _, _, q in MEASURED]
         self._noisy = any(v > 0.0 for v in self._noise_std)
@@ -88,7 +89,7 @@ class Sensors:
         self._buf: deque[tuple[float, list[float]]] = deque()
         self._t0 = t0
 
-    def measure(self, t: float, h: float, true: list[float]) -> list[float]:
+    def measure(self, t: float, h: float, true: Sequence[float]) -> list[float]:
         """Measured values delivered at ``t`` [s] after a step of ``h`` s (0 at the start)
         from the true values ``true`` (SI units, :data:`MEASURED` order)."""
         meas = true

@@ -58,6 +58,7 @@ from typing import Any, ClassVar
 
 from ..errors import CraneError, InputError, ParameterError
 from ..params import ParamSpec, VarSpec, validate
+from ..variant import describe as describe_variant
 
 _py_incref = ctypes.pythonapi.Py_IncRef
 _py_incref.argtypes = [ctypes.py_object]
@@ -194,6 +195,8 @@ class CraneFmu:
         self._output_names = tuple(v.name for v in self.OUTPUTS)
         self._init_fast_paths()
         self._model_key: Any = None
+        # Which runtime this instance runs (compiled modules or the sources, and why).
+        self.log(f"{self.instance_name}: {describe_variant()}")
 
     def _init_fast_paths(self) -> None:
         """Tables for the per-step calls (the libraries call a getter/setter closure per
@@ -465,7 +468,7 @@ class CraneFmu:
             self._dirty = False
 
 
-def install_c_entries(cls: type) -> None:
+def install_c_entries(cls: type[Any]) -> None:
     """Wrap every C entry point of ``cls`` (an FMI binding's slave class) with
     :func:`c_entry`."""
     for name in cls.C_ENTRY_POINTS:  # type: ignore[attr-defined]
@@ -473,7 +476,7 @@ def install_c_entries(cls: type) -> None:
 
 
 @functools.cache
-def fmi_class(binding: type, slave: type) -> type:
+def fmi_class(binding: type[Any], slave: type[Any]) -> type:
     """The FMU class of a model binding under an FMI binding's slave class: named as the
     model (the FMUs' modelName), with the binding's tables and hooks first in the MRO."""
     cls = type(binding.__name__, (binding, slave), {
