@@ -1,4 +1,5 @@
-"""Shared fixtures: the FMUs are built once per test session into a temporary folder.
+"""Shared fixtures: the FMUs are built once per test session into a temporary folder
+(``fmu_dir``: a default build, compiled when possible; ``interpreted_fmu_dir``: sources only).
 
 ``fmu_dir``/``fmu_paths`` give the built FMUs; ``fmu_instance`` opens one through fmpy
 with a logger that records every message (see :class:`FmuInstance`).
@@ -30,6 +31,17 @@ def fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Folder holding every FMU of this checkout, freshly built for this session."""
     out = tmp_path_factory.mktemp("fmus")
     build_all(out, fmi_versions=(2,))
+    return out
+
+
+@pytest.fixture(scope="session")
+def interpreted_fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Folder holding every FMU built ``--interpreted`` (sources only), once per session.
+
+    ``fmu_dir`` is a default build: compiled where Cython and a C compiler exist.
+    """
+    out = tmp_path_factory.mktemp("fmus_interpreted")
+    build_all(out, compiled=False)
     return out
 
 

@@ -24,6 +24,7 @@ from cranefmu.build import (
     parse_unit,
     patch_model_description,
 )
+from cranefmu.build.compile import compiled_sources, ext_suffix
 from cranefmu.runtime.params import ParamSpec, VarSpec
 
 LAG_LINE = "(1.0 - math.exp(-h / self.T_drive))"
@@ -67,7 +68,7 @@ def test_two_builds_in_one_process_each_run_their_own_code(fmu_paths, tmp_path: 
                                                            fmu_instance, monkeypatch) -> None:
     out = tmp_path / "out"
     in_copy(copy_package(tmp_path / "b", patch=True),
-            f"import cranefmu.build as b; b.build_fmu('Drive', {str(out)!r})")
+            f"import cranefmu.build as b; b.build_fmu('Drive', {str(out)!r}, compiled=False)")
     patched = out / "Drive.fmu"
     assert validate_fmu(str(patched)) == []
 
@@ -117,6 +118,9 @@ def test_fmu_contains_only_what_it_needs(fmu_paths) -> None:
     tag = package_tag()
     expected_py = {f"resources/{tag}/{p.relative_to(RUNTIME_DIR).as_posix()}"
                    for p in bundled_files()}
+    if build.compile_support().enabled:  # the session's build ships them compiled too
+        expected_py |= {f"resources/{tag}/{p.relative_to(RUNTIME_DIR).with_suffix('').as_posix()}"
+                        f"{ext_suffix()}" for p in compiled_sources(RUNTIME_DIR)}
     for name, path in fmu_paths.items():
         names = set(zipfile.ZipFile(path).namelist())
         bundled = {n for n in names if n.startswith(f"resources/{tag}/")}

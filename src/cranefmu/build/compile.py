@@ -100,7 +100,7 @@ def compile_support() -> CompileSupport:
 
 
 def ext_suffix() -> str:
-    """The running interpreter's suffix of extension modules, e.g. ``.cpython-311-x86_64-linux-gnu.so``."""
+    """Suffix of extension modules of this Python, e.g. ``.cpython-311-x86_64-linux-gnu.so``."""
     return str(sysconfig.get_config_var("EXT_SUFFIX"))
 
 
