@@ -17,7 +17,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     try:
         steps = [float(s) for s in args.steps.split(",")]
         bench(Path(args.config), steps, args.stop, floor=not args.no_floor,
-              libcosim=not args.no_libcosim, sweep=not args.no_sweep, profile=args.profile,
+              libcosim=not args.no_libcosim, sweep=not args.no_sweep,
+              monte_carlo=not args.no_monte_carlo, memory=not args.no_memory,
+              profile=args.profile,
               fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None,
               sweep_variants=args.sweep_variants, sweep_stop=args.sweep_stop)
     except (CraneError, ValueError) as exc:
@@ -40,6 +42,9 @@ def add_bench_commands(sub: Any) -> None:
     p.add_argument("--no-floor", action="store_true", help="skip the trivial-FMU floor")
     p.add_argument("--no-libcosim", action="store_true", help="skip libcosimpy")
     p.add_argument("--no-sweep", action="store_true", help="skip the sweep throughput")
+    p.add_argument("--no-monte-carlo", action="store_true",
+                   help="skip the Monte Carlo throughput (16 whole-scenario variants)")
+    p.add_argument("--no-memory", action="store_true", help="skip the RSS per FMU instance")
     p.add_argument("--sweep-variants", type=int, default=12,
                    help="variants of the throughput sweep (default: 12)")
     p.add_argument("--sweep-stop", type=float, default=16.0,

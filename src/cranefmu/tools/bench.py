@@ -18,8 +18,14 @@ Measured in one run, for a scenario config (default ``sim_configs/reference_xyz.
 * **floor**: the same system and master loop over trivial pythonfmu FMUs with the same
   variables that do no work (built in a temporary folder), i.e. the cost of pythonfmu +
   fmpy + master alone.
+* **per FMU against the floor**: each instance's cost per communication step (doStep plus
+  its get/set calls) over that of its trivial stand-in with the same variables, in the
+  same run (target <= 2).
 * **sweep throughput**: a small sweep with 1 and with 2 local worker processes
   (variants per second and their ratio).
+* **Monte Carlo throughput**: variants per minute of the whole scenario with 2 local
+  workers on a 4 x 4 grid over load mass and rope length (:func:`monte_carlo_rate`).
+* **memory**: resident set size per FMU instance (:func:`instance_rss`, a fresh process).
 * optionally a cProfile listing of one run (``--profile``).
 """
 
@@ -343,6 +349,82 @@ def sweep_throughput(config: Path, stop: float, n_variants: int = 6,
     return out
 
 
+def monte_carlo_rate(config: Path, fmu_dir: Path | None = None, workers: int = 2,
+                     grid: int = 4) -> dict[str, float]:
+    """Variants per minute (wall time) of the whole scenario ``config`` (its own stop time)
+    with ``workers`` local worker processes on a ``grid x grid`` grid over the load mass
+    (100 ... 5100 kg) and the rope length (0.5 ... 5 m, the sweep's ``rope_length``).
+
+    Returns:
+        ``{"variants", "wall", "per_minute", "cpu_share"}`` (cpu_share as in
+        :func:`sweep_throughput`).
+    """
+    from ..sweep import load_sweep, run_sweep
+
+    with tempfile.TemporaryDirectory(prefix="cranefmu_bench_mc_") as tmp:
+        tmpd = Path(tmp)
+        sweep = tmpd / "bench_mc.toml"
+        sweep.write_text(
+            f'[sweep]\nbase = "{Path(config).resolve().as_posix()}"\n'
+            f'[grid]\n"plant.m_load" = {{linspace = [100.0, 5100.0, {grid}]}}\n'
+            f"rope_length = {{linspace = [0.5, 5.0, {grid}]}}\n")
+        spec = load_sweep(sweep)
+        if fmu_dir is not None:
+            spec = replace(spec, fixed={**spec.fixed, "fmu_dir": str(Path(fmu_dir).resolve())})
+        t0 = time.perf_counter()
+        outcome = run_sweep(spec, tmpd / "out", workers=workers, progress=False)
+        wall = time.perf_counter() - t0
+        recs = list(outcome.records.values())
+        bad = [r["error"] for r in recs if r["status"] != "ok"]
+        if bad:
+            raise CraneError(f"Monte Carlo benchmark variant failed: {bad[0]}")
+        return {"variants": len(recs), "wall": wall, "per_minute": 60.0 * len(recs) / wall,
+                "cpu_share": sum(r["cpu_s"] for r in recs) / sum(r["wall_s"] for r in recs)}
+
+
+_RSS_CODE = """
+import json, sys
+from cranefmu.cosim.slave import extracted_folder
+from cranefmu.cosim.checks import read_model_description
+from cranefmu.cosim.system import FmuSpec
+from cranefmu.cosim.slave import Slave
+
+def rss():
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+
+out = {}
+for path in sys.argv[1:]:
+    md = read_model_description(path)
+    folder = extracted_folder(path)
+    before = rss()
+    sizes = []
+    for k in range(2):
+        s = Slave(FmuSpec(f"{md.modelName}_{k}", path), md, folder)
+        s.instantiate(0.0, 1.0)
+        s.enter_init()
+        s.exit_init()
+        sizes.append(rss())
+    out[md.modelName] = [sizes[0] - before, sizes[1] - sizes[0]]
+print(json.dumps(out))
+"""
+
+
+def instance_rss(paths: Sequence[Path]) -> dict[str, tuple[float, float]]:
+    """Resident set size [MiB] an FMU instance adds, measured in a fresh process: model
+    name -> ``(first instance, incl. its library and imports; a second instance)``, each
+    instantiated and initialised. The
+    FMUs are loaded in the order given (a later FMU of the same build shares the bundle's
+    modules already imported)."""
+    import json
+
+    res = subprocess.run([sys.executable, "-c", _RSS_CODE, *map(str, paths)], check=True,
+                         capture_output=True, text=True)
+    return {k: (v[0], v[1]) for k, v in json.loads(res.stdout.strip().splitlines()[-1]).items()}
+
+
 def profile_run(system: System, top: int = 20) -> str:
     """cProfile listing (by own time) of one run."""
     import cProfile
@@ -362,7 +444,8 @@ def profile_run(system: System, top: int = 20) -> str:
 
 
 def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bool = True,
-          libcosim: bool = True, sweep: bool = True, profile: bool = False,
+          libcosim: bool = True, sweep: bool = True, monte_carlo: bool = True,
+          memory: bool = True, profile: bool = False,
           fmu_dir: Path | None = None, sweep_variants: int = 12, sweep_stop: float = 16.0,
           out: TextIO = sys.stdout) -> dict[str, Any]:
     """Run every measurement and print the figures; return them as a dict.
@@ -431,6 +514,18 @@ def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bo
             say(f"  {inst:<20} doStep {k.get('doStep', 0) * 1e6:.1f} µs, get "
                 f"{k.get('get', 0) * 1e6:.1f} µs, set {k.get('set', 0) * 1e6:.1f} µs")
         say(f"  master overhead with trivial FMUs: {100 * tt['overhead_share']:.1f} %")
+        say("  each FMU against its trivial stand-in (CPU per communication step, doStep + "
+            "get + set; target <= 2x):")
+        fig["floor"]["ratio"] = {}
+        for inst, k in timed["per_instance"].items():
+            real = sum(k.get(c, 0.0) for c in ("doStep", "get", "set"))
+            kt = tt["per_instance"].get(inst, {})
+            triv = sum(kt.get(c, 0.0) for c in ("doStep", "get", "set"))
+            ratio = real / triv if triv > 0 else math.inf
+            fig["floor"]["ratio"][inst] = ratio
+            say(f"    {inst:<18} {real * 1e6:7.1f} µs / {triv * 1e6:5.1f} µs = {ratio:5.2f}x "
+                f"(doStep alone {k.get('doStep', 0.0) * 1e6:.1f} / "
+                f"{kt.get('doStep', 0.0) * 1e6:.1f} µs)")
 
     if sweep:
         # Variants long enough that starting the worker processes (~1 s) is a small part.
@@ -444,6 +539,24 @@ def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bo
             f"the CPU {100 * tp[1]['cpu_share']:.0f} % of its wall time with 1 worker, "
             f"{100 * tp[2]['cpu_share']:.0f} % with 2 -> speed-up corrected for waiting "
             f"{tp[2]['rate'] / tp[2]['cpu_share'] / (tp[1]['rate'] / tp[1]['cpu_share']):.2f}x")
+
+    if monte_carlo:
+        mc = monte_carlo_rate(config, fmu_dir=fmu_dir)
+        fig["monte_carlo"] = mc
+        say(f"\nMonte Carlo throughput ({config.name} whole, {mc['variants']} variants: 4 x 4 "
+            f"grid over load mass and rope length, 2 local workers): {mc['per_minute']:.1f} "
+            f"variants per minute of wall time ({mc['wall']:.1f} s; target >= 60); a variant "
+            f"got the CPU {100 * mc['cpu_share']:.0f} % of its wall time")
+
+    if memory:
+        paths = list(dict.fromkeys(Path(f.path).resolve() for f in sys0.fmus))
+        rss = instance_rss(paths)
+        fig["rss"] = rss
+        say("\nmemory (resident set size an instance adds, fresh process, FMUs loaded in "
+            "this order):")
+        for model, (first, again) in rss.items():
+            say(f"  {model:<20} first instance {first:6.1f} MiB (library, interpreter state, "
+                f"imports), another one {again:5.2f} MiB")
 
     if profile:
         say("\ncProfile of one run (by own time):")
