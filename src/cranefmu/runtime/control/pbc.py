@@ -129,8 +129,16 @@ def design_quantities(model: AxisModel, gains: PbcGains) -> dict[str, float]:
         DesignConditionError: A denominator vanishes (``det_Md``, ``P_den`` or ``gamma_den``
             equal to zero), naming it and the values.
     """
-    m_k, m_l, l_s, g = model.m_k, model.m_l, model.l_s, model.g
-    a1, a2, a3, K, Kd = gains.a1, gains.a2, gains.a3, gains.K, gains.Kd
+    # float annotations: C doubles in the compiled build (src/cranefmu/build/compile.py).
+    m_k: float = model.m_k
+    m_l: float = model.m_l
+    l_s: float = model.l_s
+    g: float = model.g
+    a1: float = gains.a1
+    a2: float = gains.a2
+    a3: float = gains.a3
+    K: float = gains.K
+    Kd: float = gains.Kd
     m0 = m_l + m_k
     det_md = a1 * a3 - a2 * a2
     p_den = a2 * m_l * l_s - a3 * m0
