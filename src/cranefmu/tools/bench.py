@@ -446,7 +446,8 @@ def profile_run(system: System, top: int = 20) -> str:
 def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bool = True,
           libcosim: bool = True, sweep: bool = True, monte_carlo: bool = True,
           memory: bool = True, profile: bool = False,
-          fmu_dir: Path | None = None, sweep_variants: int = 12, sweep_stop: float = 16.0,
+          fmu_dir: Path | None = None, compare_fmu_dirs: Sequence[Path] = (),
+          sweep_variants: int = 12, sweep_stop: float = 16.0,
           out: TextIO = sys.stdout) -> dict[str, Any]:
     """Run every measurement and print the figures; return them as a dict.
 
@@ -489,6 +490,20 @@ def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bo
         say(f"  h = {h * 1e3:g} ms: RTF {span / c:.1f} on CPU time ({c:.3f} s), "
             f"{span / w:.1f} on wall time ({w:.3f} s)"
             + ("  (target >= 20)" if math.isclose(h, 1e-3) else ""))
+
+    for other in compare_fmu_dirs:
+        # Another build of the same FMUs (e.g. --interpreted, or one of another version),
+        # alternating with this one so the machine's load hits both alike; best of three.
+        sys_o = load_system(config, step=h0, stop=stop, fmu_dir=other)
+        run_plain(replace(sys_o, stop=sys_o.start + 10 * sys_o.step))
+        c_this, c_other = cpu[h0], math.inf
+        for _ in range(3):
+            c_other = min(c_other, run_plain(sys_o)[1])
+            c_this = min(c_this, run_plain(sys0)[1])
+        fig.setdefault("compare", {})[str(other)] = {"cpu": c_other, "cpu_this": c_this}
+        say(f"  h = {h0 * 1e3:g} ms with the FMUs of {other}: RTF {sim_t / c_other:.1f} on "
+            f"CPU time against {sim_t / c_this:.1f} with these (best of 3, alternating) -> "
+            f"these are {c_other / c_this:.2f}x as fast")
 
     if libcosim:
         w_lc, c_lc = run_libcosim(sys0)
