@@ -561,7 +561,8 @@ def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bo
         say(f"\nMonte Carlo throughput ({config.name} whole, {mc['variants']} variants: 4 x 4 "
             f"grid over load mass and rope length, 2 local workers): {mc['per_minute']:.1f} "
             f"variants per minute of wall time ({mc['wall']:.1f} s; target >= 60); a variant "
-            f"got the CPU {100 * mc['cpu_share']:.0f} % of its wall time")
+            f"got the CPU {100 * mc['cpu_share']:.0f} % of its wall time -> "
+            f"{mc['per_minute'] / mc['cpu_share']:.1f} per minute with the 2 CPUs to itself")
 
     if memory:
         paths = list(dict.fromkeys(Path(f.path).resolve() for f in sys0.fmus))
