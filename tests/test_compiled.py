@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cranefmu.build import build_variant, compile_support, package_tag
+import cranefmu.build as build
+from cranefmu.build import CompileError, build_variant, compile_support, package_tag
 from cranefmu.build.compile import ext_suffix
 from cranefmu.cli import main
 from cranefmu.cosim.results import Results
@@ -59,6 +60,25 @@ def test_interpreted_build_ships_sources_only(interpreted_fmu_dir, fmu_paths) ->
         tags |= {n.split("/")[1] for n in zipfile.ZipFile(path).namelist()
                  if n.startswith("resources/cranefmu_")}
     assert tags == {package_tag("interpreted")}
+
+
+def test_cli_build_interpreted_ships_no_extension_modules(tmp_path) -> None:
+    assert main(["build", "--interpreted", "--only", "Drive", "--out", str(tmp_path)]) == 0
+    assert _extensions(tmp_path / "Drive.fmu") == []
+
+
+@needs_compiler
+def test_a_module_cython_cannot_compile_gives_an_interpreted_build(monkeypatch, tmp_path,
+                                                                   capsys) -> None:
+    def refuse(pkg, support):
+        raise CompileError("Cython failed on plant.py: (a construct it cannot compile)")
+
+    monkeypatch.setattr(build, "compile_package", refuse)
+    (path,) = build.build_all(tmp_path, ["Drive"])
+    assert "compiling the runtime failed, building interpreted FMUs" in capsys.readouterr().err
+    assert _extensions(path) == []
+    with pytest.raises(CompileError):  # asked for explicitly: no silent fallback
+        build.build_all(tmp_path / "c", ["Drive"], compiled=True)
 
 
 @pytest.mark.slow
