@@ -174,15 +174,10 @@ class GainSchedule:
                 where :meth:`check` did not look, e.g. a changed range).
         """
         m_l, l_s = self._clamp(m_l, l_s)
-        # float annotations: C doubles in the compiled build (src/cranefmu/build/compile.py).
-        m_k: float = self.m_k
-        g: float = self.g
-        w1: float
-        w2: float
+        m_k, g = self.m_k, self.g
         m0 = m_l + m_k
         w1, w2 = self._omegas(m_l, l_s)
-        z1: float = self._z1
-        z2: float = self._z2
+        z1, z2 = self._z1, self._z2
         # Characteristic polynomial (s^2 + 2 z1 w1 s + w1^2)(s^2 + 2 z2 w2 s + w2^2).
         c3 = 2.0 * (z1 * w1 + z2 * w2)
         c2 = w1 * w1 + w2 * w2 + 4.0 * z1 * z2 * w1 * w2
