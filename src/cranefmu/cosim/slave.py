@@ -78,9 +78,9 @@ def extracted_folder(path: str) -> str:
     return folder
 
 
-#: Instance name -> its log. fmpy's logger proxy (which formats the variadic message) keeps
-#: one Python logger per process, so one logger serves every instance and dispatches on the
-#: instance name (names are unique within a run; runs in parallel threads are not supported).
+#: Instance name -> its log. One logger serves every instance of the process and dispatches
+#: on the instance name (names are unique within a run; runs in parallel threads are not
+#: supported).
 _LOG_SINKS: dict[str, deque[str]] = {}
 _CALLBACKS: list[Any] = []
 
@@ -88,7 +88,8 @@ _CALLBACKS: list[Any] = []
 def _log_message(env: Any, instance: bytes | None, status: int, category: bytes | None,
                  message: bytes | None) -> None:
     label = FMI_STATUS[status] if 0 <= status < len(FMI_STATUS) else str(status)
-    text = message.decode("utf-8", "replace") if message else ""
+    # The native wrappers pass finished text as the format argument, "%" doubled.
+    text = message.decode("utf-8", "replace").replace("%%", "%") if message else ""
     name = instance.decode("utf-8", "replace") if instance else ""
     sink = _LOG_SINKS.get(name)
     if sink is not None:
@@ -96,7 +97,18 @@ def _log_message(env: Any, instance: bytes | None, status: int, category: bytes 
 
 
 def _callbacks() -> Any:
-    """The process-wide FMI callback struct (created once, kept alive for the process)."""
+    """The process-wide FMI callback struct (created once, kept alive for the process).
+
+    Its logger is :func:`_log_message` itself, not behind fmpy's logger proxy
+    (``fmpy.logging.addLoggerProxy``): that proxy formats the variadic message and then
+    calls one process-wide target, the logger of whichever callback struct was registered
+    last. Any later ``fmpy.simulate_fmu(..., logger=f)`` in the process makes ``f`` that
+    target and drops it when it returns, so the next message of any of our instances
+    jumped into freed memory (a segfault in a later fmi2Instantiate of a full test run,
+    ``tests/test_master_logging.py``) or reached another caller's logger. cranefmu's FMUs
+    (their native wrapper) pass finished text; an FMU that passes printf-style arguments
+    has its messages logged with the format unexpanded.
+    """
     if not _CALLBACKS:
         from fmpy import calloc, free
         from fmpy.fmi2 import (
@@ -110,12 +122,6 @@ def _callbacks() -> Any:
         cb.logger = fmi2CallbackLoggerTYPE(_log_message)
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(ctypes.byref(cb))
-        except Exception:  # without the proxy messages still arrive, unformatted
-            pass
         _CALLBACKS.append(cb)
     return _CALLBACKS[0]
 
