@@ -36,10 +36,9 @@ def fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="session")
 def interpreted_fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Folder holding every FMU built ``--interpreted`` (sources only), once per session.
-
-    ``fmu_dir`` is a default build: compiled where Cython and a C compiler exist.
-    """
+    """Folder holding every FMU built ``--interpreted`` (sources only; FMI 3.0 in
+    ``fmi3/``), once per session. ``fmu_dir`` is a default build: compiled where Cython and
+    a C compiler exist."""
     out = tmp_path_factory.mktemp("fmus_interpreted")
     build_all(out, compiled=False)
     return out

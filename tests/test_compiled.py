@@ -1,6 +1,7 @@
-"""The compiled runtime (Cython, pure-Python mode): what a build ships, that compiled and
-interpreted FMUs compute the same results for every shipped config, and that an FMU whose
-compiled modules cannot load runs its sources by itself and says so in its log."""
+"""The compiled runtime (Cython, pure-Python mode): what a build ships, that it compiles once
+for all FMUs of a build, that compiled and interpreted FMUs compute the same results for
+every shipped config, and that an FMU whose compiled modules cannot load runs its sources by
+itself and says so in its log."""
 
 from __future__ import annotations
 
@@ -13,17 +14,20 @@ import numpy as np
 import pytest
 
 import cranefmu.build as build
+import cranefmu.build.bundle as bundle_mod
 from cranefmu.build import CompileError, build_variant, compile_support, package_tag
-from cranefmu.build.compile import ext_suffix
+from cranefmu.build.compile import COLD_MODULES, ext_suffix
 from cranefmu.cli import main
+from cranefmu.cosim.checks import read_model_description
+from cranefmu.cosim.fmi3slave import make_slave
 from cranefmu.cosim.results import Results
+from cranefmu.cosim.slave import extracted_folder
+from cranefmu.cosim.system import FmuSpec
 
 REPO = Path(__file__).resolve().parents[1]
+#: Every config `cranefmu run` takes (the sweep files are `cranefmu sweep`'s).
 SCENARIOS = sorted(p for p in (REPO / "sim_configs").glob("*.toml")
                    if not p.name.startswith("sweep"))
-#: Simulated time of each config in the comparison [s]: past the load change of
-#: load_pickup.toml (3 s) and well into every trajectory's first move.
-COMPARE_STOP = 4.0
 
 needs_compiler = pytest.mark.skipif(not compile_support().enabled,
                                     reason="; ".join(compile_support().notes))
@@ -33,6 +37,20 @@ def _extensions(fmu: Path) -> list[str]:
     return [n for n in zipfile.ZipFile(fmu).namelist() if n.endswith(ext_suffix())]
 
 
+def _instantiation_log(path: Path, name: str) -> str:
+    """The master's log of one instance of the FMU ``path`` after instantiation and
+    initialisation (FMI 2.0 or 3.0)."""
+    md = read_model_description(str(path))
+    slave = make_slave(FmuSpec(name, path), md, extracted_folder(str(path)))
+    try:
+        slave.instantiate(0.0, 1.0)
+        slave.enter_init()
+        slave.exit_init()
+        return "\n".join(slave.log)
+    finally:
+        slave.close()
+
+
 def test_bundle_name_covers_the_variant() -> None:
     names = {package_tag("interpreted"), package_tag("compiled cython 3.0 cc gcc -O2 .so"),
              package_tag("compiled cython 3.1 cc gcc -O2 .so")}
@@ -40,31 +58,56 @@ def test_bundle_name_covers_the_variant() -> None:
 
 
 @needs_compiler
-def test_default_build_is_compiled_and_logs_it(fmu_paths, fmu_instance) -> None:
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_default_build_is_compiled_and_logs_it_at_instantiation(fmi, fmu_paths,
+                                                                fmu3_paths) -> None:
     assert package_tag() == package_tag(build_variant(True)) != package_tag("interpreted")
-    for name, path in fmu_paths.items():
+    paths = fmu_paths if fmi == 2 else fmu3_paths
+    hot = {"CranePlant": "plant", "CraneController": "control.controller",
+           "CraneTrajectory": "trajectory", "Drive": "drive"}
+    for name, path in paths.items():
         shipped = _extensions(path)
         assert any(n.endswith(f"/plant{ext_suffix()}") for n in shipped), name
-        inst = fmu_instance(name, f"v_{name}")
-        inst.initialize()
-        text = inst.messages()
-        assert "runtime compiled (Cython extension modules)" in text, text
-        assert "fmus.base" in text  # the binding itself runs compiled
+        assert not any(n.endswith(f"/params{ext_suffix()}") for n in shipped)  # cold
+        log = _instantiation_log(path, f"v{fmi}_{name}")
+        assert "runtime compiled (Cython extension modules)" in log, log
+        assert hot[name] in log and "fmus.common" in log, log
 
 
-def test_interpreted_build_ships_sources_only(interpreted_fmu_dir, fmu_paths) -> None:
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_interpreted_build_ships_sources_only_and_logs_it(fmi, interpreted_fmu_dir) -> None:
+    folder = interpreted_fmu_dir if fmi == 2 else interpreted_fmu_dir / "fmi3"
     tags = set()
-    for name in fmu_paths:
-        path = interpreted_fmu_dir / f"{name}.fmu"
+    for path in sorted(folder.glob("*.fmu")):
         assert _extensions(path) == []
         tags |= {n.split("/")[1] for n in zipfile.ZipFile(path).namelist()
                  if n.startswith("resources/cranefmu_")}
     assert tags == {package_tag("interpreted")}
+    log = _instantiation_log(folder / "Drive.fmu", f"i{fmi}")
+    assert "runtime interpreted (built without compiled modules)" in log, log
 
 
 def test_cli_build_interpreted_ships_no_extension_modules(tmp_path) -> None:
     assert main(["build", "--interpreted", "--only", "Drive", "--out", str(tmp_path)]) == 0
     assert _extensions(tmp_path / "Drive.fmu") == []
+    assert _extensions(tmp_path / "fmi3" / "Drive.fmu") == []
+
+
+@needs_compiler
+def test_one_build_compiles_the_runtime_once_for_all_its_fmus(monkeypatch, tmp_path) -> None:
+    calls = []
+    compile_package = bundle_mod.compile_package
+
+    def counted(pkg, support):
+        calls.append(pkg.name)
+        return compile_package(pkg, support)
+
+    monkeypatch.setattr(bundle_mod, "compile_package", counted)
+    paths = build.build_all(tmp_path, ["Drive", "CranePlant"])
+    assert len(paths) == 4 and calls == [package_tag()]  # 2 models x FMI 2.0 and 3.0
+    modules = {n.split("/", 2)[2] for p in paths for n in _extensions(p)}
+    assert f"plant{ext_suffix()}" in modules
+    assert not {m.removesuffix(ext_suffix()) + ".py" for m in modules} & COLD_MODULES
 
 
 @needs_compiler
@@ -73,10 +116,10 @@ def test_a_module_cython_cannot_compile_gives_an_interpreted_build(monkeypatch, 
     def refuse(pkg, support):
         raise CompileError("Cython failed on plant.py: (a construct it cannot compile)")
 
-    monkeypatch.setattr(build, "compile_package", refuse)
-    (path,) = build.build_all(tmp_path, ["Drive"])
+    monkeypatch.setattr(bundle_mod, "compile_package", refuse)
+    paths = build.build_all(tmp_path, ["Drive"])
     assert "compiling the runtime failed, building interpreted FMUs" in capsys.readouterr().err
-    assert _extensions(path) == []
+    assert [_extensions(p) for p in paths] == [[], []]
     with pytest.raises(CompileError):  # asked for explicitly: no silent fallback
         build.build_all(tmp_path / "c", ["Drive"], compiled=True)
 
@@ -86,17 +129,18 @@ def test_a_module_cython_cannot_compile_gives_an_interpreted_build(monkeypatch, 
 @pytest.mark.parametrize("config", SCENARIOS, ids=[p.stem for p in SCENARIOS])
 def test_compiled_and_interpreted_give_the_same_results(config, fmu_dir, interpreted_fmu_dir,
                                                         tmp_path, capsys) -> None:
+    """Every shipped config, its whole length: results.csv within 1e-12 relative (the C code
+    rounds as Python does, see src/cranefmu/build/compile.py; measured bit-identical)."""
     data = {}
     for variant, folder in (("compiled", fmu_dir), ("interpreted", interpreted_fmu_dir)):
         out = tmp_path / variant
-        stop = COMPARE_STOP
-        assert main(["run", str(config), "--fmu-dir", str(folder), "--out", str(out),
-                     "--stop", str(stop), "--no-plots"]) in (0, 1), capsys.readouterr().out
-        csv = Results.from_csv(out / "results.csv")
-        assert csv.time[-1] == pytest.approx(stop)
-        data[variant] = csv
+        rc = main(["run", str(config), "--fmu-dir", str(folder), "--out", str(out),
+                   "--no-plots"])
+        assert rc in (0, 1), capsys.readouterr().out  # 1: a limit not met, the run complete
+        data[variant] = Results.from_csv(out / "results.csv")
     a, b = data["compiled"], data["interpreted"]
-    assert a.columns == b.columns
+    assert a.columns == b.columns and a.data.shape == b.data.shape
+    assert a.data.shape[0] > 1000
     np.testing.assert_allclose(a.data, b.data, rtol=1e-12, atol=0.0)
 
 
@@ -116,25 +160,30 @@ print(inst.messages())
 """
 
 
-@needs_compiler
-@pytest.mark.parametrize("damage", ["broken", "other_python"])
-def test_fmu_falls_back_to_its_sources(damage, fmu_paths, interpreted_fmu_dir,
-                                       tmp_path) -> None:
-    """A compiled module that cannot load (a damaged file) or is for another Python (its
-    suffix is not this interpreter's) leaves the FMU running its sources, with the same
-    results, and the log says which variant runs and why."""
-    src = fmu_paths["Drive"]
-    fmu = tmp_path / "Drive.fmu"
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(fmu, "w") as zout:
+def _damaged(src: Path, dest: Path, damage: str) -> Path:
+    """A copy of the FMU ``src`` whose compiled modules are ``broken`` (not ELF files) or
+    for ``other_python`` (another interpreter's suffix), or unchanged (``none``)."""
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dest, "w") as zout:
         for info in zin.infolist():
             data = zin.read(info.filename)
             name = info.filename
-            if name.endswith(ext_suffix()):
+            if name.endswith(ext_suffix()) and damage != "none":
                 if damage == "broken":
                     data = b"not an ELF file"
                 else:
                     name = name[: -len(ext_suffix())] + ".cpython-399-x86_64-linux-gnu.so"
             zout.writestr(name, data)
+    return dest
+
+
+@needs_compiler
+@pytest.mark.parametrize("damage", ["none", "broken", "other_python"])
+def test_fmu_falls_back_to_its_sources(damage, fmu_paths, interpreted_fmu_dir,
+                                       tmp_path) -> None:
+    """A compiled module that cannot load (a damaged file) or is for another Python (its
+    suffix is not this interpreter's) leaves the FMU running its sources, with the same
+    results, and the FMU's log says which variant runs and why."""
+    fmu = _damaged(fmu_paths["Drive"], tmp_path / "Drive.fmu", damage)
     outs = []
     for path in (fmu, interpreted_fmu_dir / "Drive.fmu"):
         # A fresh process: this one may already hold the compiled modules of the bundle.
@@ -144,8 +193,36 @@ def test_fmu_falls_back_to_its_sources(damage, fmu_paths, interpreted_fmu_dir,
         outs.append(res.stdout)
     value, log = outs[0].split("\n", 1)
     assert value == outs[1].split("\n", 1)[0]  # same repr: bit-identical
-    assert "runtime interpreted" in log
-    if damage == "broken":
-        assert "the compiled modules could not be loaded (ImportError" in log, log
+    assert "runtime interpreted (built without compiled modules)" in outs[1]
+    if damage == "none":
+        assert "runtime compiled (Cython extension modules)" in log, log
+    elif damage == "broken":
+        assert "runtime interpreted: the compiled modules could not be loaded " \
+               "(ImportError" in log, log
     else:
         assert "are not for this Python" in log and ext_suffix() in log, log
+
+
+FALLBACK_RUN3 = """
+import sys
+from cranefmu.cosim.checks import read_model_description
+from cranefmu.cosim.fmi3slave import make_slave
+from cranefmu.cosim.slave import extracted_folder
+from cranefmu.cosim.system import FmuSpec
+path = sys.argv[1]
+s = make_slave(FmuSpec("d3", path), read_model_description(path), extracted_folder(path))
+s.instantiate(0.0, 1.0)
+s.enter_init()
+s.exit_init()
+print("\\n".join(s.log))
+"""
+
+
+@needs_compiler
+def test_fmi3_fmu_falls_back_to_its_sources(fmu3_paths, tmp_path) -> None:
+    fmu = _damaged(fmu3_paths["Drive"], tmp_path / "Drive.fmu", "broken")
+    res = subprocess.run([sys.executable, "-c", FALLBACK_RUN3, str(fmu)], capture_output=True,
+                         text=True, timeout=120)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert "runtime interpreted: the compiled modules could not be loaded " \
+           "(ImportError" in res.stdout, res.stdout

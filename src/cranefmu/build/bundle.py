@@ -233,8 +233,9 @@ def _use_own_copy(tag, entry):
 '''
 
 
-#: Entry-module lines that import ``fmu_class`` from a compiled bundle as ``_fmu_class``:
-#: when an extension module cannot load (another libc, a damaged file; another Python
+#: Entry-module lines that create the FMU class ``{target}`` (model ``{name}``, FMI
+#: ``{version}``) from a compiled bundle: creating it imports the binding and the models.
+#: When an extension module cannot load (another libc, a damaged file; another Python
 #: never sees them, their suffix is not its own), the whole bundle is imported from its
 #: sources instead and the reason kept for the log (``runtime/variant.py``).
 _COMPILED_IMPORT = '''
@@ -265,19 +266,24 @@ def _sources_only(tag, reason):
 
 try:
     from {tag}.fmus import fmu_class as _fmu_class
+
+    {target} = _fmu_class("{name}", {version})
 except ImportError as _exc:
     _sources_only("{tag}", f"{{type(_exc).__name__}}: {{_exc}}")
     from {tag}.fmus import fmu_class as _fmu_class  # noqa: E402
+
+    {target} = _fmu_class("{name}", {version})
 '''
 
 
-def import_fmu_class(tag: str, compiled: bool) -> str:
-    """Entry-module lines that import the bundle's ``fmu_class`` as ``_fmu_class`` (the
-    FMI 2.0 and the FMI 3.0 entry modules), with the fallback to the sources when the
-    bundle is ``compiled`` (:data:`_COMPILED_IMPORT`)."""
+def fmu_class_lines(tag: str, compiled: bool, name: str, version: int, target: str) -> str:
+    """Entry-module lines that set ``target`` to the FMU class of model ``name`` for FMI
+    ``version`` from the bundle ``tag`` (the FMI 2.0 and the FMI 3.0 entry modules), with
+    the fallback to the sources when the bundle is ``compiled`` (:data:`_COMPILED_IMPORT`)."""
     if compiled:
-        return _COMPILED_IMPORT.format(tag=tag)
-    return f"from {tag}.fmus import fmu_class as _fmu_class  # noqa: E402\n"
+        return _COMPILED_IMPORT.format(tag=tag, name=name, version=version, target=target)
+    return (f"from {tag}.fmus import fmu_class as _fmu_class  # noqa: E402\n\n"
+            f"{target} = _fmu_class(\"{name}\", {version})\n")
 
 
 def entry_script(name: str, tag: str, script: str, compiled: bool = False) -> str:
@@ -288,9 +294,7 @@ def entry_script(name: str, tag: str, script: str, compiled: bool = False) -> st
 {USE_OWN_COPY}
 
 _use_own_copy("{tag}", "{script}")
-{import_fmu_class(tag, compiled)}
-{name} = _fmu_class("{name}", 2)
-'''
+{fmu_class_lines(tag, compiled, name, 2, name)}'''
 
 
 @dataclass(frozen=True)

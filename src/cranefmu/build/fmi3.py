@@ -41,7 +41,7 @@ from .bundle import (
     Bundle,
     available_fmus,
     build_raw,
-    import_fmu_class,
+    fmu_class_lines,
     prepare_build,
     rewrite_fmu,
     stage_bundle,
@@ -191,9 +191,7 @@ def _entry_script3(name: str, tag: str, script: str, compiled: bool) -> str:
 
 _use_own_copy("{tag}", "{script}")
 from pythonfmu3 import Fmi3Slave  # noqa: E402
-{import_fmu_class(tag, compiled)}
-_{name} = _fmu_class("{name}", 3)
-
+{fmu_class_lines(tag, compiled, name, 3, "_" + name)}
 
 class {name}(_{name}, Fmi3Slave):
     pass

@@ -195,8 +195,10 @@ class CraneFmu:
         self._output_names = tuple(v.name for v in self.OUTPUTS)
         self._init_fast_paths()
         self._model_key: Any = None
-        # Which runtime this instance runs (compiled modules or the sources, and why).
-        self.log(f"{self.instance_name}: {describe_variant()}")
+        # Which runtime this instance runs (compiled modules or the sources, and why). Not
+        # prefixed with instance_name: the native wrapper reuses a freed instance for the
+        # next one (its pool), and the host's logger gets the instance's name anyway.
+        self.log(describe_variant())
 
     def _init_fast_paths(self) -> None:
         """Tables for the per-step calls (the libraries call a getter/setter closure per
