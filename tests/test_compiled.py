@@ -226,3 +226,38 @@ def test_fmi3_fmu_falls_back_to_its_sources(fmu3_paths, tmp_path) -> None:
     assert res.returncode == 0, res.stderr[-3000:]
     assert "runtime interpreted: the compiled modules could not be loaded " \
            "(ImportError" in res.stdout, res.stdout
+
+
+BUILD_WHILE_LOADED = """
+import sys, tempfile
+from cranefmu.build import build_all
+from cranefmu.cosim.checks import read_model_description
+from cranefmu.cosim.fmi3slave import make_slave
+from cranefmu.cosim.slave import extracted_folder
+from cranefmu.cosim.system import FmuSpec
+path = sys.argv[1]
+def instance(k):
+    s = make_slave(FmuSpec(f"d{k}", path), read_model_description(path), extracted_folder(path))
+    s.instantiate(0.0, 1.0)
+    s.enter_init()
+    s.exit_init()
+    return s
+first = instance(0)
+build_all(tempfile.mkdtemp(), ["Drive"])  # the same bundle, built while it is loaded
+for s in [first, *[instance(k) for k in (1, 2, 3)]]:  # more than the wrapper's pool reuses
+    print(s.log[0])
+"""
+
+
+@needs_compiler
+def test_building_while_an_fmu_of_the_bundle_is_loaded_keeps_it_compiled(fmu_paths) -> None:
+    """The builder imports the bundle it builds; an FMU of that bundle already running in the
+    process keeps its modules (dropping them from sys.modules mixed freshly imported sources
+    with compiled modules Python never loads twice)."""
+    res = subprocess.run([sys.executable, "-c", BUILD_WHILE_LOADED, str(fmu_paths["Drive"])],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-3000:]
+    lines = res.stdout.strip().splitlines()
+    assert len(lines) == 4
+    assert all("runtime compiled (Cython extension modules): 3 modules (drive, fmus.common, "
+               "fmus.drive_fmu)" in line for line in lines), lines

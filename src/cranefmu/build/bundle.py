@@ -163,8 +163,8 @@ def build_raw(build: Callable[[Path, list[Path]], Path], tmpd: Path, bundle: Bun
     ``source``) in ``tmpd``, run an FMI library's builder on them, ``build(entry,
     project_files) -> FMU``, and add the bundle's compiled modules to the FMU next to their
     sources. The process's ``sys.path`` and ``sys.modules`` are left as they were (the
-    builder imports the entry module and the bundle, from the sources only: the compiled
-    modules are never loaded into the building process)."""
+    builder imports the entry module and the bundle; the compiled modules are never loaded
+    by the build)."""
     tag = bundle.tag
     pkg = tmpd / tag
     for src in bundled_files():
@@ -174,12 +174,21 @@ def build_raw(build: Callable[[Path, list[Path]], Path], tmpd: Path, bundle: Bun
     entry = tmpd / script
     entry.write_text(source)
     saved_path = list(sys.path)
+
+    def ours(m: str) -> bool:
+        return m == entry.stem or m == tag or m.startswith(tag + ".")
+
+    # An FMU of this bundle may be loaded in this process (a test, a tool that builds and
+    # runs): its modules stay as they are. Dropping them made its next instance import the
+    # sources anew next to compiled modules Python never loads twice (a mixed package).
+    loaded = {m: mod for m, mod in sys.modules.items() if ours(m)}
     try:
         raw = build(entry, [pkg])
     finally:
         sys.path[:] = saved_path
-        for mod in [m for m in sys.modules if m == entry.stem or m.startswith(tag)]:
+        for mod in [m for m in sys.modules if ours(m)]:
             del sys.modules[mod]
+        sys.modules.update(loaded)
     if bundle.extensions:
         # Stored: rewrite_fmu compresses every member once more anyway.
         with zipfile.ZipFile(raw, "a", zipfile.ZIP_STORED) as z:

@@ -309,21 +309,38 @@ class CranePlantModel:
         and ``ρ̈`` follows from the radial equation with ``T = k (ρ − l) + c (ρ̇ − l̇)``,
         ``k = EA/l`` (Schur complement of the 6x6 mass matrix of q and ρ).
         """
+        # The float annotations make C doubles of these (and of every local computed from
+        # them) in the compiled build (src/cranefmu/build/compile.py); interpreted they
+        # change nothing.
+        xr: float
+        xl: float
+        y: float
+        px: float
+        py: float
+        vr: float
+        vl: float
+        vy: float
+        wx: float
+        wy: float
+        lh: float
+        lh_d: float
+        ln: float
+        ld: float
         if len(x) == 12:
             xr, xl, y, px, py, vr, vl, vy, wx, wy, ln, ld = x
             lh_d = ld
         else:  # elastic: hoist rope (lh, lh_d), load distance and rate (ln, ld) = (ρ, ρ̇)
             xr, xl, y, px, py, vr, vl, vy, wx, wy, lh, lh_d, ln, ld = x
-        m_t = self.m_t
-        m_l = self.m_l
-        iL = 1.0 / self.L
+        m_t: float = self.m_t
+        m_l: float = self.m_l
+        iL: float = 1.0 / self.L
         a = 0.5 - y * iL
         b = 0.5 + y * iL
         dL = (xl - xr) * iL
-        sx = math.sin(px)
-        cx = math.cos(px)
-        sy = math.sin(py)
-        cy = math.cos(py)
+        sx: float = math.sin(px)
+        cx: float = math.cos(px)
+        sy: float = math.sin(py)
+        cy: float = math.cos(py)
         cxcy = cx * cy
         sxcy = sx * cy
         sxsy = sx * sy
@@ -331,7 +348,7 @@ class CranePlantModel:
 
         fr_t, fr_r, fr_l = self._fr
         fh = self._fh
-        ldd = (v_cmd - lh_d - friction_force(lh_d, *fh) / self.k_h) / self.T_h
+        ldd: float = (v_cmd - lh_d - friction_force(lh_d, *fh) / self.k_h) / self.T_h
         elastic = len(x) != 12
         if elastic:
             ldd_h, ldd = ldd, 0.0  # ρ̈ is solved for below
@@ -343,20 +360,20 @@ class CranePlantModel:
         rx = (bTx - ln * (sxcy * w2 + cxsy * wxy2) + 2.0 * ld * (cxcy * wx - sxsy * wy)
               + ldd * sxcy)
         ry = -ln * sy * wy * wy + 2.0 * ld * cy * wy + ldd * sy
-        rz = (ln * (cxcy * w2 - sxsy * wxy2) + 2.0 * ld * (sxcy * wx + cxsy * wy)
-              - ldd * cxcy + self.g)
+        rz: float = (ln * (cxcy * w2 - sxsy * wxy2) + 2.0 * ld * (sxcy * wx + cxsy * wy)
+                     - ldd * cxcy + self.g)
         rx -= fex / m_l
         ry -= fey / m_l
         hx = m_t * bTx + m_l * rx
-        f1 = Fr - friction_force(vr, *fr_r) - a * hx
-        f2 = Fl - friction_force(vl, *fr_l) - b * hx
-        f3 = Ft - friction_force(vy, *fr_t) - dL * hx - m_l * ry
+        f1: float = Fr - friction_force(vr, *fr_r) - a * hx
+        f2: float = Fl - friction_force(vl, *fr_l) - b * hx
+        f3: float = Ft - friction_force(vy, *fr_t) - dL * hx - m_l * ry
         mll = m_l * ln
         f4 = -mll * cy * (cx * rx + sx * rz)
         f5 = -mll * (-sxsy * rx + cy * ry + cxsy * rz)
 
         mT = m_t + m_l
-        mb3 = self.m_b / 3.0
+        mb3: float = self.m_b / 3.0
         mT_a = mT * a
         mT_b = mT * b
         mlc = mll * cxcy
@@ -365,6 +382,11 @@ class CranePlantModel:
                mb3 + mT_b * b, mT_b * dL, b * mlc, b * mls,
                mT * (dL * dL + 1.0), dL * mlc, dL * mls + mll * cy,
                mll * ln * cy * cy, mll * ln)
+        q1: float
+        q2: float
+        q3: float
+        q4: float
+        q5: float
         q1, q2, q3, q4, q5 = _ldl_solve5(*mat, f1, f2, f3, f4, f5)
         if elastic:
             # j = J_lᵀ e (the rope direction in the coordinates; its angle entries are 0):
