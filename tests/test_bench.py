@@ -3,12 +3,15 @@ FMI call timing through the master and the trivial stand-in FMUs of the floor me
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import pytest
 
 from cranefmu.cosim.master import FmuSpec, System, read_model_description, simulate_system
 from cranefmu.tools import bench
+
+REPO = Path(__file__).resolve().parents[1]
 
 
 def _chain(drive: Path, stop: float = 0.1) -> System:
@@ -51,3 +54,24 @@ def test_trivial_fmus_declare_the_same_variables_and_do_nothing(
     assert sig(new) == sig(orig)
     res = simulate_system(triv)
     assert (res["d1.F"] == 0.0).all() and (res["d2.F"] == 0.0).all()  # no dynamics at all
+
+
+@pytest.mark.slow
+def test_bench_times_the_interpreted_build_and_each_fmu_against_its_floor(
+        fmu_dir, interpreted_fmu_dir) -> None:
+    from cranefmu.build import compile_support
+
+    compiled = compile_support().enabled
+    assert bench.ships_compiled(fmu_dir / "CranePlant.fmu") == compiled
+    assert not bench.ships_compiled(interpreted_fmu_dir / "CranePlant.fmu")
+    out = io.StringIO()
+    fig = bench.bench(REPO / "sim_configs" / "reference_xyz.toml", [1e-3], 0.3, libcosim=False,
+                sweep=False, monte_carlo=False, memory=False, fmu_dir=fmu_dir, out=out)
+    text = out.getvalue()
+    assert fig["compiled"] == compiled
+    if compiled:
+        cmp = fig["compare"]["the interpreted build of these sources"]
+        assert cmp["rtf"] > 0 and cmp["rtf_this"] > 0
+        assert "with the interpreted build of these sources: RTF" in text
+    assert set(fig["floor"]["ratio"]) == {"trajectory", "plant", "controller"}
+    assert all(r > 0 for r in fig["floor"]["ratio"].values())

@@ -21,6 +21,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
               monte_carlo=not args.no_monte_carlo, memory=not args.no_memory,
               profile=args.profile,
               compare_fmu_dirs=[Path(d) for d in args.compare_fmu_dir],
+              interpreted=not args.no_interpreted,
               fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None,
               sweep_variants=args.sweep_variants, sweep_stop=args.sweep_stop)
     except (CraneError, ValueError) as exc:
@@ -43,6 +44,9 @@ def add_bench_commands(sub: Any) -> None:
     p.add_argument("--compare-fmu-dir", action="append", default=[], metavar="DIR",
                    help="also time the real-time factor with the FMUs in DIR (e.g. a build "
                    "with --interpreted), alternating with these; repeatable")
+    p.add_argument("--no-interpreted", action="store_true",
+                   help="skip the interpreted build of the same sources (timed by default "
+                   "when the FMUs ship the compiled runtime)")
     p.add_argument("--no-floor", action="store_true", help="skip the trivial-FMU floor")
     p.add_argument("--no-libcosim", action="store_true", help="skip libcosimpy")
     p.add_argument("--no-sweep", action="store_true", help="skip the sweep throughput")

@@ -93,7 +93,9 @@ class DriveModel:
 
     def _advance(self, h: float, F_ref: float) -> None:
         """Lag, rate limit and saturation over ``h`` s with the command held."""
-        cmd = max(-self.F_max, min(self.F_max, F_ref))
+        # float annotations: C doubles in the compiled build (src/cranefmu/build/compile.py).
+        cmd: float = max(-self.F_max, min(self.F_max, F_ref))
+        delta: float
         if self.T_drive > 0.0:
             delta = (cmd - self.F) * (1.0 - math.exp(-h / self.T_drive))
         else:

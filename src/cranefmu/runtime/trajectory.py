@@ -142,7 +142,7 @@ _LIMIT_RTOL = 1e-9
 
 
 def _horner(c: tuple[float, ...], x: float) -> float:
-    acc = 0.0
+    acc: float = 0.0  # a C double in the compiled build (src/cranefmu/build/compile.py)
     for a in c:
         acc = acc * x + a
     return acc
@@ -440,7 +440,7 @@ class Trajectory:
         if k < 0:
             return dict(self._rest_first)
         t0, inv_T, (x0, y0, z0), (cx, cy, cz) = self._segments[k]
-        tau = (t - t0) * inv_T
+        tau: float = (t - t0) * inv_T
         if tau >= 1.0:
             return dict(self._rest_at[k])
         s0, s1, s2, s3, s4 = (_horner(c, tau) for c in _S_HORNER)

@@ -12,7 +12,9 @@ Measured in one run, for a scenario config (default ``sim_configs/reference_xyz.
   are wrapped); the wrappers' own cost is measured against an empty callable and removed
   from ``T_wall``.
 * **real-time factor** ``RTF = simulated time / wall time`` at each communication step asked
-  for (default 1 ms and 5 ms), without timing wrappers.
+  for (default 1 ms and 5 ms), without timing wrappers; when the FMUs ship the compiled
+  runtime, also that of an interpreted build of the same sources at the first step,
+  alternating with them (best of three each).
 * **libcosimpy**: the same system run by libcosim (through :mod:`cranefmu.cosim.osp` when
   present), as ``wall_libcosim / wall_ours``.
 * **floor**: the same system and master loop over trivial pythonfmu FMUs with the same
@@ -47,6 +49,15 @@ from ..cosim.master import FmuSpec, Slave, System, read_model_description, simul
 from ..runtime.errors import CraneError
 
 DEFAULT_CONFIG = Path("sim_configs/reference_xyz.toml")
+
+
+def ships_compiled(fmu: Path | str) -> bool:
+    """Whether the FMU file ships the compiled runtime (extension modules of the bundle)."""
+    import zipfile
+
+    with zipfile.ZipFile(fmu) as z:
+        return any(n.startswith("resources/cranefmu_") and n.endswith((".so", ".pyd"))
+                   for n in z.namelist())
 
 
 # -- timing of FMI calls ---------------------------------------------------------------------
@@ -447,9 +458,13 @@ def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bo
           libcosim: bool = True, sweep: bool = True, monte_carlo: bool = True,
           memory: bool = True, profile: bool = False,
           fmu_dir: Path | None = None, compare_fmu_dirs: Sequence[Path] = (),
-          sweep_variants: int = 12, sweep_stop: float = 16.0,
+          interpreted: bool = True, sweep_variants: int = 12, sweep_stop: float = 16.0,
           out: TextIO = sys.stdout) -> dict[str, Any]:
     """Run every measurement and print the figures; return them as a dict.
+
+    ``interpreted``: when the FMUs ship the compiled runtime, also time an interpreted
+    build of the same models from this checkout (``cranefmu build --interpreted`` into a
+    temporary folder), alternating with them. ``compare_fmu_dirs``: further builds to time.
 
     Times are CPU times unless called wall times: on a shared machine the wall time
     includes waiting for a CPU, the CPU time is what the run costs on an idle core.
@@ -478,7 +493,9 @@ def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bo
         f"overhead {100 * timed['overhead_share']:.1f} % (target <= 15 %; timing-wrapper "
         f"cost {timed['wrapper_cost'] * 1e9:.0f} ns x {timed['calls']} calls removed)")
 
-    say("\nreal-time factor = simulated time / time (no timing wrappers):")
+    compiled = fig["compiled"] = any(ships_compiled(f.path) for f in sys0.fmus)
+    say("\nreal-time factor = simulated time / time (no timing wrappers), these FMUs: "
+        + ("runtime compiled" if compiled else "runtime interpreted") + ":")
     fig["rtf"] = {}
     cpu: dict[float, float] = {}
     for h in steps:
@@ -491,19 +508,29 @@ def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bo
             f"{span / w:.1f} on wall time ({w:.3f} s)"
             + ("  (target >= 20)" if math.isclose(h, 1e-3) else ""))
 
-    for other in compare_fmu_dirs:
-        # Another build of the same FMUs (e.g. --interpreted, or one of another version),
-        # alternating with this one so the machine's load hits both alike; best of three.
-        sys_o = load_system(config, step=h0, stop=stop, fmu_dir=other)
-        run_plain(replace(sys_o, stop=sys_o.start + 10 * sys_o.step))
-        c_this, c_other = cpu[h0], math.inf
-        for _ in range(3):
-            c_other = min(c_other, run_plain(sys_o)[1])
-            c_this = min(c_this, run_plain(sys0)[1])
-        fig.setdefault("compare", {})[str(other)] = {"cpu": c_other, "cpu_this": c_this}
-        say(f"  h = {h0 * 1e3:g} ms with the FMUs of {other}: RTF {sim_t / c_other:.1f} on "
-            f"CPU time against {sim_t / c_this:.1f} with these (best of 3, alternating) -> "
-            f"these are {c_other / c_this:.2f}x as fast")
+    others: list[tuple[str, Path]] = [(f"the FMUs of {d}", Path(d)) for d in compare_fmu_dirs]
+    with tempfile.TemporaryDirectory(prefix="cranefmu_bench_interpreted_") as tmp:
+        if interpreted and compiled:
+            # The same sources built --interpreted: the compiled runtime's own gain.
+            from ..build import build_all
+
+            build_all(tmp, sorted({read_model_description(str(f.path)).modelName
+                                   for f in sys0.fmus}), fmi_versions=(2,), compiled=False)
+            others.insert(0, ("the interpreted build of these sources", Path(tmp)))
+        for label, other in others:
+            # Alternating with these FMUs so the machine's load hits both alike; best of 3.
+            sys_o = load_system(config, step=h0, stop=stop, fmu_dir=other)
+            run_plain(replace(sys_o, stop=sys_o.start + 10 * sys_o.step))
+            c_this, c_other = cpu[h0], math.inf
+            for _ in range(3):
+                c_other = min(c_other, run_plain(sys_o)[1])
+                c_this = min(c_this, run_plain(sys0)[1])
+            fig.setdefault("compare", {})[label] = {"cpu": c_other, "cpu_this": c_this,
+                                                    "rtf": sim_t / c_other,
+                                                    "rtf_this": sim_t / c_this}
+            say(f"  h = {h0 * 1e3:g} ms with {label}: RTF {sim_t / c_other:.1f} on CPU time "
+                f"against {sim_t / c_this:.1f} with these (best of 3, alternating) -> these "
+                f"are {c_other / c_this:.2f}x as fast")
 
     if libcosim:
         w_lc, c_lc = run_libcosim(sys0)
