@@ -63,9 +63,11 @@ def fmus3(fmu3_paths, tmp_path_factory) -> dict[str, Fmu3]:
 
 def logs(out: str) -> list[tuple[int, str, str]]:
     """The FMUs' log messages, without the wrapper's note of the Python in use (logged at
-    each instantiation in a C host; tests/test_python_search.py checks it)."""
+    each instantiation in a C host; tests/test_python_search.py checks it) and the model's
+    note of its runtime variant (at instantiation; tests/test_compiled.py checks it)."""
     return [(int(s), c, m) for s, c, m in re.findall(r"^log (\d) (\S*) (.*)$", out, re.M)
-            if not m.startswith("cranefmu: using Python")]
+            if not m.startswith(("cranefmu: using Python", "runtime compiled",
+                                 "runtime interpreted"))]
 
 
 # -- modelDescription ---------------------------------------------------------------------
@@ -342,7 +344,8 @@ def test_fmi3_binding_behaves_as_the_fmi2_binding(name: str) -> None:
         assert s.do_step(1.0, 1e-3) is False
         msgs.append([m.msg.replace("fmi2", "fmiN").replace("fmi3", "fmiN")
                      for m in s.log_queue])
-    assert msgs[0] == msgs[1] and len(msgs[0]) == 2
+    # The runtime variant at instantiation (tests/test_compiled.py), then the two refusals.
+    assert msgs[0] == msgs[1] and len(msgs[0]) == 3 and msgs[0][0].startswith("runtime ")
 
 
 def test_fmi3_state_bytes_round_trip_and_refuse_other_models() -> None:
