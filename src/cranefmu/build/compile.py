@@ -17,6 +17,15 @@ Falling back
     (:data:`cranefmu.build.bundle` ``entry_script``). The FMU logs which it runs at
     instantiation (:func:`cranefmu.runtime.variant.describe`).
 
+Annotations
+    Cython takes annotations of builtin types at their word: ``dict``, ``list``, ``tuple``
+    and ``type`` arguments must be exactly that type (a subclass such as ABCMeta for
+    ``type`` is refused: write ``type[Any]``, which Cython ignores), and a ``list[float]``
+    indexed with a slice object held in a variable is taken for a float (Cython 3.3): such
+    arguments are annotated ``Sequence[float]`` (``runtime/sensors.py``). A wrong guess
+    shows as a TypeError inside the FMU, and ``tests/test_compiled.py`` runs every shipped
+    config both ways.
+
 Floating point
     The C code is compiled without ``-ffast-math`` and with ``-ffp-contract=off`` (no fused
     multiply-add), so every operation on a C double rounds as Python's float does and the
