@@ -169,9 +169,13 @@ def test_random_paths_stay_within_limits_and_workspace(pts, scale, holds) -> Non
     _check_limits_and_tightness(traj, limits, n_per_segment=600)
     ts = np.linspace(0.0, traj.t_end, 400)
     s = _sample(traj, ts)
-    assert np.all((s["x_ref"] >= -1e-12) & (s["x_ref"] <= 30 + 1e-12))
-    assert np.all(np.abs(s["y_ref"]) <= 4.0 + 1e-12)
-    assert np.all((-s["z_ref"] >= 0.5 - 1e-12) & (-s["z_ref"] <= 5.0 + 1e-12))
+    # Within rounding: a position is x0 + D s(tau) with |D| up to 30 m, so a waypoint on the
+    # workspace edge is met to a few 1e-14 * 30 m (hypothesis found -1.06e-12 m at x = 0
+    # after a 29.4 m move back); 1 nm is far below any physical margin.
+    tol = 1e-9
+    assert np.all((s["x_ref"] >= -tol) & (s["x_ref"] <= 30 + tol))
+    assert np.all(np.abs(s["y_ref"]) <= 4.0 + tol)
+    assert np.all((-s["z_ref"] >= 0.5 - tol) & (-s["z_ref"] <= 5.0 + tol))
 
 
 # -- given times -----------------------------------------------------------------------
