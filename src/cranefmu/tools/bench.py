@@ -12,14 +12,22 @@ Measured in one run, for a scenario config (default ``sim_configs/reference_xyz.
   are wrapped); the wrappers' own cost is measured against an empty callable and removed
   from ``T_wall``.
 * **real-time factor** ``RTF = simulated time / wall time`` at each communication step asked
-  for (default 1 ms and 5 ms), without timing wrappers.
+  for (default 1 ms and 5 ms), without timing wrappers; when the FMUs ship the compiled
+  runtime, also that of an interpreted build of the same sources at the first step,
+  alternating with them (best of three each).
 * **libcosimpy**: the same system run by libcosim (through :mod:`cranefmu.cosim.osp` when
   present), as ``wall_libcosim / wall_ours``.
 * **floor**: the same system and master loop over trivial pythonfmu FMUs with the same
   variables that do no work (built in a temporary folder), i.e. the cost of pythonfmu +
   fmpy + master alone.
+* **per FMU against the floor**: each instance's cost per communication step (doStep plus
+  its get/set calls) over that of its trivial stand-in with the same variables, in the
+  same run (target <= 2).
 * **sweep throughput**: a small sweep with 1 and with 2 local worker processes
   (variants per second and their ratio).
+* **Monte Carlo throughput**: variants per minute of the whole scenario with 2 local
+  workers on a 4 x 4 grid over load mass and rope length (:func:`monte_carlo_rate`).
+* **memory**: resident set size per FMU instance (:func:`instance_rss`, a fresh process).
 * optionally a cProfile listing of one run (``--profile``).
 """
 
@@ -41,6 +49,15 @@ from ..cosim.master import FmuSpec, Slave, System, read_model_description, simul
 from ..runtime.errors import CraneError
 
 DEFAULT_CONFIG = Path("sim_configs/reference_xyz.toml")
+
+
+def ships_compiled(fmu: Path | str) -> bool:
+    """Whether the FMU file ships the compiled runtime (extension modules of the bundle)."""
+    import zipfile
+
+    with zipfile.ZipFile(fmu) as z:
+        return any(n.startswith("resources/cranefmu_") and n.endswith((".so", ".pyd"))
+                   for n in z.namelist())
 
 
 # -- timing of FMI calls ---------------------------------------------------------------------
@@ -343,6 +360,82 @@ def sweep_throughput(config: Path, stop: float, n_variants: int = 6,
     return out
 
 
+def monte_carlo_rate(config: Path, fmu_dir: Path | None = None, workers: int = 2,
+                     grid: int = 4) -> dict[str, float]:
+    """Variants per minute (wall time) of the whole scenario ``config`` (its own stop time)
+    with ``workers`` local worker processes on a ``grid x grid`` grid over the load mass
+    (100 ... 5100 kg) and the rope length (0.5 ... 5 m, the sweep's ``rope_length``).
+
+    Returns:
+        ``{"variants", "wall", "per_minute", "cpu_share"}`` (cpu_share as in
+        :func:`sweep_throughput`).
+    """
+    from ..sweep import load_sweep, run_sweep
+
+    with tempfile.TemporaryDirectory(prefix="cranefmu_bench_mc_") as tmp:
+        tmpd = Path(tmp)
+        sweep = tmpd / "bench_mc.toml"
+        sweep.write_text(
+            f'[sweep]\nbase = "{Path(config).resolve().as_posix()}"\n'
+            f'[grid]\n"plant.m_load" = {{linspace = [100.0, 5100.0, {grid}]}}\n'
+            f"rope_length = {{linspace = [0.5, 5.0, {grid}]}}\n")
+        spec = load_sweep(sweep)
+        if fmu_dir is not None:
+            spec = replace(spec, fixed={**spec.fixed, "fmu_dir": str(Path(fmu_dir).resolve())})
+        t0 = time.perf_counter()
+        outcome = run_sweep(spec, tmpd / "out", workers=workers, progress=False)
+        wall = time.perf_counter() - t0
+        recs = list(outcome.records.values())
+        bad = [r["error"] for r in recs if r["status"] != "ok"]
+        if bad:
+            raise CraneError(f"Monte Carlo benchmark variant failed: {bad[0]}")
+        return {"variants": len(recs), "wall": wall, "per_minute": 60.0 * len(recs) / wall,
+                "cpu_share": sum(r["cpu_s"] for r in recs) / sum(r["wall_s"] for r in recs)}
+
+
+_RSS_CODE = """
+import json, sys
+from cranefmu.cosim.slave import extracted_folder
+from cranefmu.cosim.checks import read_model_description
+from cranefmu.cosim.system import FmuSpec
+from cranefmu.cosim.slave import Slave
+
+def rss():
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+
+out = {}
+for path in sys.argv[1:]:
+    md = read_model_description(path)
+    folder = extracted_folder(path)
+    before = rss()
+    sizes = []
+    for k in range(2):
+        s = Slave(FmuSpec(f"{md.modelName}_{k}", path), md, folder)
+        s.instantiate(0.0, 1.0)
+        s.enter_init()
+        s.exit_init()
+        sizes.append(rss())
+    out[md.modelName] = [sizes[0] - before, sizes[1] - sizes[0]]
+print(json.dumps(out))
+"""
+
+
+def instance_rss(paths: Sequence[Path]) -> dict[str, tuple[float, float]]:
+    """Resident set size [MiB] an FMU instance adds, measured in a fresh process: model
+    name -> ``(first instance, incl. its library and imports; a second instance)``, each
+    instantiated and initialised. The
+    FMUs are loaded in the order given (a later FMU of the same build shares the bundle's
+    modules already imported)."""
+    import json
+
+    res = subprocess.run([sys.executable, "-c", _RSS_CODE, *map(str, paths)], check=True,
+                         capture_output=True, text=True)
+    return {k: (v[0], v[1]) for k, v in json.loads(res.stdout.strip().splitlines()[-1]).items()}
+
+
 def profile_run(system: System, top: int = 20) -> str:
     """cProfile listing (by own time) of one run."""
     import cProfile
@@ -362,10 +455,16 @@ def profile_run(system: System, top: int = 20) -> str:
 
 
 def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bool = True,
-          libcosim: bool = True, sweep: bool = True, profile: bool = False,
-          fmu_dir: Path | None = None, sweep_variants: int = 12, sweep_stop: float = 16.0,
+          libcosim: bool = True, sweep: bool = True, monte_carlo: bool = True,
+          memory: bool = True, profile: bool = False,
+          fmu_dir: Path | None = None, compare_fmu_dirs: Sequence[Path] = (),
+          interpreted: bool = True, sweep_variants: int = 12, sweep_stop: float = 16.0,
           out: TextIO = sys.stdout) -> dict[str, Any]:
     """Run every measurement and print the figures; return them as a dict.
+
+    ``interpreted``: when the FMUs ship the compiled runtime, also time an interpreted
+    build of the same models from this checkout (``cranefmu build --interpreted`` into a
+    temporary folder), alternating with them. ``compare_fmu_dirs``: further builds to time.
 
     Times are CPU times unless called wall times: on a shared machine the wall time
     includes waiting for a CPU, the CPU time is what the run costs on an idle core.
@@ -394,7 +493,9 @@ def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bo
         f"overhead {100 * timed['overhead_share']:.1f} % (target <= 15 %; timing-wrapper "
         f"cost {timed['wrapper_cost'] * 1e9:.0f} ns x {timed['calls']} calls removed)")
 
-    say("\nreal-time factor = simulated time / time (no timing wrappers):")
+    compiled = fig["compiled"] = any(ships_compiled(f.path) for f in sys0.fmus)
+    say("\nreal-time factor = simulated time / time (no timing wrappers), these FMUs: "
+        + ("runtime compiled" if compiled else "runtime interpreted") + ":")
     fig["rtf"] = {}
     cpu: dict[float, float] = {}
     for h in steps:
@@ -406,6 +507,30 @@ def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bo
         say(f"  h = {h * 1e3:g} ms: RTF {span / c:.1f} on CPU time ({c:.3f} s), "
             f"{span / w:.1f} on wall time ({w:.3f} s)"
             + ("  (target >= 20)" if math.isclose(h, 1e-3) else ""))
+
+    others: list[tuple[str, Path]] = [(f"the FMUs of {d}", Path(d)) for d in compare_fmu_dirs]
+    with tempfile.TemporaryDirectory(prefix="cranefmu_bench_interpreted_") as tmp:
+        if interpreted and compiled:
+            # The same sources built --interpreted: the compiled runtime's own gain.
+            from ..build import build_all
+
+            build_all(tmp, sorted({read_model_description(str(f.path)).modelName
+                                   for f in sys0.fmus}), fmi_versions=(2,), compiled=False)
+            others.insert(0, ("the interpreted build of these sources", Path(tmp)))
+        for label, other in others:
+            # Alternating with these FMUs so the machine's load hits both alike; best of 3.
+            sys_o = load_system(config, step=h0, stop=stop, fmu_dir=other)
+            run_plain(replace(sys_o, stop=sys_o.start + 10 * sys_o.step))
+            c_this, c_other = cpu[h0], math.inf
+            for _ in range(3):
+                c_other = min(c_other, run_plain(sys_o)[1])
+                c_this = min(c_this, run_plain(sys0)[1])
+            fig.setdefault("compare", {})[label] = {"cpu": c_other, "cpu_this": c_this,
+                                                    "rtf": sim_t / c_other,
+                                                    "rtf_this": sim_t / c_this}
+            say(f"  h = {h0 * 1e3:g} ms with {label}: RTF {sim_t / c_other:.1f} on CPU time "
+                f"against {sim_t / c_this:.1f} with these (best of 3, alternating) -> these "
+                f"are {c_other / c_this:.2f}x as fast")
 
     if libcosim:
         w_lc, c_lc = run_libcosim(sys0)
@@ -431,6 +556,18 @@ def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bo
             say(f"  {inst:<20} doStep {k.get('doStep', 0) * 1e6:.1f} µs, get "
                 f"{k.get('get', 0) * 1e6:.1f} µs, set {k.get('set', 0) * 1e6:.1f} µs")
         say(f"  master overhead with trivial FMUs: {100 * tt['overhead_share']:.1f} %")
+        say("  each FMU against its trivial stand-in (CPU per communication step, doStep + "
+            "get + set; target <= 2x):")
+        fig["floor"]["ratio"] = {}
+        for inst, k in timed["per_instance"].items():
+            real = sum(k.get(c, 0.0) for c in ("doStep", "get", "set"))
+            kt = tt["per_instance"].get(inst, {})
+            triv = sum(kt.get(c, 0.0) for c in ("doStep", "get", "set"))
+            ratio = real / triv if triv > 0 else math.inf
+            fig["floor"]["ratio"][inst] = ratio
+            say(f"    {inst:<18} {real * 1e6:7.1f} µs / {triv * 1e6:5.1f} µs = {ratio:5.2f}x "
+                f"(doStep alone {k.get('doStep', 0.0) * 1e6:.1f} / "
+                f"{kt.get('doStep', 0.0) * 1e6:.1f} µs)")
 
     if sweep:
         # Variants long enough that starting the worker processes (~1 s) is a small part.
@@ -444,6 +581,25 @@ def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bo
             f"the CPU {100 * tp[1]['cpu_share']:.0f} % of its wall time with 1 worker, "
             f"{100 * tp[2]['cpu_share']:.0f} % with 2 -> speed-up corrected for waiting "
             f"{tp[2]['rate'] / tp[2]['cpu_share'] / (tp[1]['rate'] / tp[1]['cpu_share']):.2f}x")
+
+    if monte_carlo:
+        mc = monte_carlo_rate(config, fmu_dir=fmu_dir)
+        fig["monte_carlo"] = mc
+        say(f"\nMonte Carlo throughput ({config.name} whole, {mc['variants']} variants: 4 x 4 "
+            f"grid over load mass and rope length, 2 local workers): {mc['per_minute']:.1f} "
+            f"variants per minute of wall time ({mc['wall']:.1f} s; target >= 60); a variant "
+            f"got the CPU {100 * mc['cpu_share']:.0f} % of its wall time -> "
+            f"{mc['per_minute'] / mc['cpu_share']:.1f} per minute with the 2 CPUs to itself")
+
+    if memory:
+        paths = list(dict.fromkeys(Path(f.path).resolve() for f in sys0.fmus))
+        rss = instance_rss(paths)
+        fig["rss"] = rss
+        say("\nmemory (resident set size an instance adds, fresh process, FMUs loaded in "
+            "this order):")
+        for model, (first, again) in rss.items():
+            say(f"  {model:<20} first instance {first:6.1f} MiB (library, interpreter state, "
+                f"imports), another one {again:5.2f} MiB")
 
     if profile:
         say("\ncProfile of one run (by own time):")
