@@ -133,7 +133,11 @@ static const char *py_exception_what(const char *text) {
     static const char report[] = "Fatal py exception encountered";
     if (text == NULL || strncmp(text, report, sizeof report - 1) != 0) return NULL;
     const char *nl = strchr(text, '\n');
-    return nl ? nl + 1 : text;
+    const char *what = nl ? nl + 1 : text;
+    /* pythonfmu's words when the exception carried no value (seen with Cython-compiled
+     * runtimes in a failed reset): library text, not a reason the host can act on. */
+    if (strcmp(what, "unknown error") == 0) return "the model raised no details";
+    return what;
 }
 
 /* What a wrapper passes on for the inner library's message text (fn: the FMI function being
