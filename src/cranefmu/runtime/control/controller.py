@@ -43,8 +43,10 @@ Real-crane extensions (each off by default):
   force on the load then leaves no steady-state error.
   Its measurements are made consistent with a lagging angle sensor
   (``model_angle_sensor_lag``), a notch at the modelled bounce keeps the rope's bounce out
-  of the estimate (``load_force_notch_zeta``), and the friction feedforward runs at the
-  planned speed without the lean against F̂ (whose rate would flip it at rest).
+  of the estimate (``load_force_notch_zeta``; two notches, a band-stop, with
+  ``load_force_notch_spread`` for a rope stiffness known only roughly), and the friction
+  feedforward runs at the planned speed without the lean against F̂ (whose rate would
+  flip it at rest).
 * Coulomb form of the friction observers (``axis_observer_coulomb``,
   ``skew_observer_coulomb``, :class:`.observer.CoulombForm`): the estimate flips with
   the direction of motion, as the friction it stands for does.
@@ -202,6 +204,10 @@ class CraneController:
         #: Notch at the modelled rope bounce on the load-force estimate (None: off).
         self.notch = (Notch(p["load_force_notch_zeta"], 2)
                       if p["load_force_notch_zeta"] > 0.0 and self.rope_EA > 0.0 else None)
+        #: Second notch of a band-stop (``load_force_notch_spread`` > 1; None: off).
+        self.notch2 = (Notch(p["load_force_notch_zeta"], 2)
+                       if self.notch is not None and p["load_force_notch_spread"] > 1.0
+                       else None)
         #: The load-force estimate after the notch (x, y) [N].
         self._F_load = (0.0, 0.0)
         #: Trolley speed (x, y) of the desired state's lean against F̂ [m/s].
@@ -253,6 +259,8 @@ class CraneController:
             self._F_load = (0.0, 0.0)
             if self.notch is not None:
                 self.notch.reset()
+            if self.notch2 is not None:
+                self.notch2.reset()
             (plx, ply), self._rope_load = self._load_terms(inputs)
             self.obs_lx.reset(plx)
             self.obs_ly.reset(ply)
@@ -317,6 +325,7 @@ class CraneController:
                 "T_rope": self._T_rope, "dt_last": self._dt_last,
                 "lag_obs": [list(v) for v in self._lag_obs], "F_load": list(self._F_load),
                 "notch": None if self.notch is None else self.notch.get_state(),
+                "notch2": None if self.notch2 is None else self.notch2.get_state(),
                 "drives": {k: d.get_state() for k, d in self.drives.items()}}
 
     def set_state(self, state: Mapping[str, Any]) -> None:
@@ -344,6 +353,8 @@ class CraneController:
         self._F_load = (float(fx), float(fy))
         if self.notch is not None:
             self.notch.set_state(state["notch"])
+        if self.notch2 is not None:
+            self.notch2.set_state(state["notch2"])
         for k, d in self.drives.items():
             d.set_state(state["drives"][k])
 
@@ -431,10 +442,15 @@ class CraneController:
             self._rope_load = rope_load
             if self.notch is not None:
                 # Bounce k = EA/l against the load: ω_b = sqrt(EA/(l m̂_l)), kept below
-                # Nyquist.
-                w_b = min(math.sqrt(self.rope_EA / (m["l_rope"] * self.mass.m_hat)),
-                          2.5 / dt)
-                fx, fy = self.notch.update(dt, w_b, [-self.obs_lx.d_hat, -self.obs_ly.d_hat])
+                # Nyquist. A band-stop: notches at ω_b r and ω_b/r, for a stiffness known
+                # within a factor r² either way.
+                w_b = math.sqrt(self.rope_EA / (m["l_rope"] * self.mass.m_hat))
+                F_n = [-self.obs_lx.d_hat, -self.obs_ly.d_hat]
+                if self.notch2 is not None:
+                    r = self.p["load_force_notch_spread"]
+                    F_n = self.notch2.update(dt, min(w_b * r, 2.5 / dt), F_n)
+                    w_b /= r
+                fx, fy = self.notch.update(dt, min(w_b, 2.5 / dt), F_n)
                 self._F_load = (fx, fy)
             w = self.p["load_force_filter_pole"]
             for f, F_hat in zip(self.load_filter, self.load_force_hat(), strict=True):
