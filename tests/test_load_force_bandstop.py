@@ -8,7 +8,8 @@ and to 4.9 Hz with 1.5 times. One notch at the modelled bounce (ζ 0.5) does not
 that band: the loop through the load-force estimate runs away and the bridge loses its
 synchronisation (measured: at 5.5 s soft, 6.0 s stiff). Two notches at the modelled
 bounce divided and multiplied by 1.25 (``load_force_notch_spread``) keep both stable
-(measured: max skew 2.4 mm soft, 2.6 mm stiff over the whole path).
+(measured: max skew 3.0 mm soft,
+2.9 mm stiff over the whole path).
 """
 
 from __future__ import annotations
