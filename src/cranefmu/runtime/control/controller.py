@@ -52,7 +52,9 @@ Real-crane extensions (each off by default):
   the direction of motion, as the friction it stands for does.
 * Elastic rope (``model_rope_EA`` > 0): the load distance is taken as
   ``l_rope (1 + F_rope/EA)`` (static stretch), so the hoist lowers the load to the
-  desired height and not the unstretched rope.
+  desired height and not the unstretched rope. With ``rope_EA_adapt`` the EA of the
+  stretch and of the bounce notch is estimated from the bounce in the measured rope force
+  (:mod:`.rope`).
 
 Bridge synchronisation (skew ≤ 5 mm with unequal drive friction and an eccentric trolley).
 The paper's sync PD alone leaves a static skew ``x_d = l_br² Δ/(2 K_p)`` for a constant
@@ -106,6 +108,7 @@ from .hoist import HoistController
 from .observer import CoulombForm, DisturbanceObserver, LoadMassEstimator, Notch
 from .pbc import AxisModel, PbcLaw, check_design_conditions, design_conditions_hold
 from .prediction import CommandHistory, predict
+from .rope import rope_estimator
 from .scheduling import CONTROL_DESIGN_PARAMS, GainSchedule
 
 __all__ = ["CONTROLLER_INPUTS", "CONTROLLER_OUTPUTS", "CONTROLLER_PARAMS", "CraneController"]
@@ -196,7 +199,9 @@ class CraneController:
         self._rope_load = (0.0, 0.0)
         #: Filtered load force (x, y), each [F, dF/dt, d²F/dt²] (N, N/s, N/s²).
         self.load_filter = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+        #: EA of the stretch model and the bounce notch [N]: model_rope_EA or its estimate.
         self.rope_EA = p["model_rope_EA"]
+        self.rope_est = rope_estimator(p)
         self.T_angle = p["model_angle_sensor_lag"]
         #: Lag of the load observer's unlagged signals (v_xk, v_y, F_rope): outputs and the
         #: inputs at the last sample (m/s, m/s, N); empty until the first sample.
@@ -245,7 +250,7 @@ class CraneController:
         """Outputs at the start time ``t0`` (s, for messages); (re)initialises observers, the
         mass estimate and the hoist integral from ``inputs``."""
         self._T_rope = inputs["F_rope"]
-        inputs = self._effective_rope(inputs)
+        inputs = self._effective_rope(inputs, 0.0)
         ds = self._desired(t0, inputs)
         self.mass.reset(inputs["F_rope"], ds.a_load)
         p_c, p_d = self._momenta(inputs)
@@ -285,7 +290,7 @@ class CraneController:
         dt, self._since = self._since, 0.0
         self._dt_last = dt
         tau = t + h
-        m = self._effective_rope(inputs)
+        m = self._effective_rope(inputs, dt)
         ds = self._desired(tau, m)
         if self.tau > 0.0:
             # Measurements of tau - delay: the desired acceleration and the forces of then.
@@ -326,7 +331,8 @@ class CraneController:
                 "lag_obs": [list(v) for v in self._lag_obs], "F_load": list(self._F_load),
                 "notch": None if self.notch is None else self.notch.get_state(),
                 "notch2": None if self.notch2 is None else self.notch2.get_state(),
-                "drives": {k: d.get_state() for k, d in self.drives.items()}}
+                "drives": {k: d.get_state() for k, d in self.drives.items()},
+                "rope_est": None if self.rope_est is None else self.rope_est.get_state()}
 
     def set_state(self, state: Mapping[str, Any]) -> None:
         """Restore what :meth:`get_state` returned."""
@@ -357,6 +363,9 @@ class CraneController:
             self.notch2.set_state(state["notch2"])
         for k, d in self.drives.items():
             d.set_state(state["drives"][k])
+        if self.rope_est is not None:
+            self.rope_est.set_state(state["rope_est"])
+            self.rope_EA = self.rope_est.EA_hat
 
     # -- internals ----------------------------------------------------------------------
 
@@ -384,15 +393,24 @@ class CraneController:
         return 0.5 * (F0 + d.step(t, self._dt_last if self._dt_last > 0.0 else self.p["Ts"],
                                   F_cmd))
 
-    def _effective_rope(self, m: Mapping[str, float]) -> Mapping[str, float]:
+    def _effective_rope(self, m: Mapping[str, float], dt: float) -> Mapping[str, float]:
         """With a rope model (``model_rope_EA`` > 0): the load distance ``l_rope (1 + T/EA)``
         in place of the measured (unstretched) rope length, with ``T`` the desired rope
         tension ``m̂_l |a_l,d − g_vec|`` of the last sample (smooth: the measured force
-        carries the bounce, which would shake the hoist and the gain schedule)."""
+        carries the bounce, which would shake the hoist and the gain schedule). With
+        ``rope_EA_adapt``, EA and T are the estimator's (:mod:`.rope`), first updated from
+        the sample ``m`` taken ``dt`` s after the last (0: reset to the model)."""
         if self.rope_EA <= 0.0:
             return m
+        T = self._T_rope
+        if self.rope_est is not None:
+            if dt > 0.0:
+                self.rope_est.update(dt, m["F_rope"], T, m["l_rope"], self.mass.m_hat)
+            else:
+                self.rope_est.reset(T)
+            self.rope_EA, T = self.rope_est.EA_hat, self.rope_est.T_smooth
         out = dict(m)
-        out["l_rope"] = m["l_rope"] * (1.0 + max(self._T_rope, 0.0) / self.rope_EA)
+        out["l_rope"] = m["l_rope"] * (1.0 + max(T, 0.0) / self.rope_EA)
         return out
 
     def _load_terms(self, m: Mapping[str, float], dt: float = 0.0

@@ -114,6 +114,16 @@ _LOOP_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("model_rope_EA", 0.0, "N",
               "controller model: axial stiffness EA of the reeving (load distance taken as "
               "l_rope (1 + F_rope/EA)); 0 = rigid rope", 0.0, 1e10),
+    ParamSpec("rope_EA_adapt", 0.0, "1",
+              "1: estimate the rope stiffness online from the bounce frequency in the measured "
+              "rope force, EA = omega_b^2 l m_load (needs model_rope_EA > 0, the start value); "
+              "used by the stretch model and the bounce notch; 0: model_rope_EA", 0.0, 1.0),
+    ParamSpec("rope_EA_adapt_tau", 0.5, "s",
+              "time constant of the online rope-stiffness estimate while the bounce is clearly "
+              "excited (slower when weakly excited; held when not)", 1e-3, 1e3),
+    ParamSpec("rope_EA_adapt_range", 3.0, "1",
+              "the online rope-stiffness estimate stays within model_rope_EA divided and "
+              "multiplied by this factor", 1.0, 100.0, min_open=True),
     ParamSpec("workspace_x_min", 0.0, "m", "runway start: smallest desired trolley x",
               -1e4, 1e4),
     ParamSpec("workspace_x_max", 30.0, "m", "runway end: largest desired trolley x",
