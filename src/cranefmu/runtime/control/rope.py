@@ -5,8 +5,9 @@ The load of mass ``m_l`` on a rope of unstretched length ``l`` and axial stiffne
 
     ω_b = √(k/m_l) = √(EA/(l m_l))   [rad/s],   so   EA = ω_b² l m_l   [N].
 
-The hoist is speed-controlled (the rope's upper end moves as commanded), so nothing the
-controller does shifts this frequency; every acceleration of the hoist or the trolley
+The hoist is speed-controlled (the rope's upper end moves as commanded), so this is the
+frequency the rope rings at unless the hoist's command follows the bounce (step 1). Every
+acceleration of the hoist or the trolley
 excites the bounce, and with the light damping of a steel rope (ζ ≈ 0.02) it rings for
 about ``1/(ζ ω_b)`` ≈ 2 s. The measured rope force carries it on top of the smooth tension
 ``T = m_l |a_l − g_vec|`` and the sensor noise.
@@ -16,25 +17,28 @@ Frequency estimate (:class:`RopeStiffnessEstimator`), per sample of period ``h``
 1. Deviation ``d = F_rope − T_s`` from the smooth tension ``T_s`` the controller expects,
    so that the slow part of the force does not leak into step 2. ``T_s`` is the desired
    tension ``m̂_l |a_l,d − g_vec|`` through the notch :class:`.observer.Notch` at ω̂
-   (ζ_f): the mass estimate m̂_l, a filtered rope force, carries some of the bounce, and
-   through the stretch model and the hoist that would move the rope's upper end with the
-   bounce and shift its frequency (by 2–4 % in EA with ``m_load_tau`` 0.3 s and
-   ``k_hoist`` 8 1/s, measured in closed loop). The controller's stretch model uses
-   ``T_s`` too.
+   (damping ζ_f = 0.5): the mass estimate m̂_l, a filtered rope force, carries some of
+   the bounce, and through the stretch model and the hoist that would move the rope's
+   upper end with the bounce and shift its frequency (by 2–4 % in EA with
+   ``m_load_tau`` 0.3 s and ``k_hoist`` 8 1/s, measured in closed loop). The
+   controller's stretch model uses ``T_s`` too.
 2. Band-pass: two cascaded 2nd-order band-passes ``B(s) = 2ζ_f ω̂ s/(s² + 2ζ_f ω̂ s +
    ω̂²)`` (ζ_f = 0.5, unit gain at ω̂, ``B = 1 − N`` with the notch
    :class:`.observer.Notch`), centred on the current estimate ``ω̂ = √(EA_hat/(l m̂_l))``.
-   It passes the bounce over the whole clamp range (gain ≥ 0.4 from ω̂/1.8 to 1.8 ω̂) and
+   It passes the bounce over the whole clamp range (gain ≈ 0.4 at ω̂/1.8 and 1.8 ω̂) and
    rejects the slow part (gain 0.016 at ω̂/8) and most of the noise.
 3. Zero crossings of the band-passed signal ``y`` (linear interpolation between samples).
    A linear time-invariant filter passes a damped sinusoid ``e^(−σt) sin(ω_d t)`` as a
    damped sinusoid of the same ``ω_d`` (only its amplitude and phase change), so once the
    filter's own transient has died out, successive zero crossings are ``π/ω_d`` apart
    whatever the centre ω̂; ``ω_d = ω_b √(1 − ζ²)`` differs from ω_b by 0.02 % at ζ = 0.02.
-   A half period ``Δt`` is taken only when the peak ``|y|`` of the half cycle it closes and
-   of the one before are both well above the noise (``K_SIGMA`` times the band-passed
-   noise's standard deviation ``σ_y``, at least ``A_MIN``), and when ``π/Δt`` lies within
-   the clamp range's frequencies (with a margin); otherwise the estimate is held.
+   A half period ``Δt`` is taken only for a free bounce clearly above the noise: the
+   peaks ``|y|`` of its half cycle, of the one before and of the one after all exceed
+   ``K_SIGMA`` times the band-passed noise's standard deviation ``σ_y`` (and ``A_MIN``),
+   each within ``[DECAY_MIN, GROWTH_MAX]`` times the one before (a bounce being forced
+   or kicked has crossings that follow the forcing and the filter's transient), and
+   ``π/Δt`` lies within the clamp range's frequencies (with the margin ``GATE_MARGIN``).
+   Otherwise the estimate is held.
    ``σ_y`` follows from the sensor noise σ of ``F_rope`` (white, estimated online from the
    second difference of ``d``: ``E[(Δ²d)²] = 6 σ²``; the bounce adds only ``(ω_b h)²`` of
    its amplitude to it) as ``σ_y² = σ² h ω̂/4`` (the cascade's noise bandwidth,
@@ -46,7 +50,7 @@ Frequency estimate (:class:`RopeStiffnessEstimator`), per sample of period ``h``
    clearly excited bounce, with less weight for a weaker one. A zero crossing of a sine of
    amplitude Â in noise σ_y is off by ``σ_y/(Â ω)`` rms, i.e. ``σ_y/(π Â)`` of the half
    period, so the weight is that inverse variance, ``w = min(1, (Â/(K_FULL A_thr))²)``
-   with ``Â`` the smaller of the two peaks and ``A_thr`` the threshold of step 3.
+   with ``Â`` the smallest of the three peaks and ``A_thr`` the threshold of step 3.
 
 With the estimate the static stretch the controller adds to the rope length,
 ``l T/EA_hat`` with ``T = m̂_l |a_l,d − g_vec|``, is ``|a_l,d − g_vec|/ω̂²``: the load-mass
@@ -66,9 +70,9 @@ from .observer import Notch
 ZETA_FILTER = 0.5
 #: A half cycle counts as bounce when its peak exceeds this many σ_y of the noise.
 K_SIGMA = 5.0
-#: A half period gets the full weight when both peaks exceed this many thresholds (then
+#: A half period gets the full weight when its three peaks exceed this many thresholds (then
 #: its timing error is below 0.2 % of it); below, the weight falls as the square of the
-#: smaller peak (the inverse variance of its timing).
+#: smallest peak (the inverse variance of its timing).
 K_FULL = 32.0
 #: Smallest peak that counts as bounce [N] (noise-free measurements).
 A_MIN = 1.0
@@ -76,6 +80,12 @@ A_MIN = 1.0
 N_WARMUP = 25
 #: Time constant of the noise estimate [s].
 TAU_NOISE = 2.0
+#: Range of the ratio of a half cycle's peak to the one before that is taken for a free
+#: bounce: a free one decays by e^(−π ζ) per half cycle (0.94 at ζ = 0.02); one that
+#: grows or drops faster is being forced (a kick, a change of the hoist's speed), and its
+#: crossings follow the forcing and the band-pass's own transient.
+GROWTH_MAX = 1.1
+DECAY_MIN = 0.7
 #: Margin of the frequency gate beyond the clamp range's frequencies (factor).
 GATE_MARGIN = 1.2
 
@@ -116,11 +126,14 @@ class RopeStiffnessEstimator:
         #: Band-passed deviation of the last sample [N] (None after reset).
         self.y_prev: float | None = None
         #: Since the last zero crossing: time to the last sample [s], integral of the rope
-        #: length [m·s], peak |y| [N]; the peak of the half cycle before [N] (−1: none yet).
+        #: length [m·s], peak |y| [N].
         self.since = 0.0
         self.l_int = 0.0
         self.peak = 0.0
-        self.peak_before = -1.0
+        #: Peaks of the last two half cycles [N] (−1: none yet), and the last one's half
+        #: period [s] and mean rope length [m] (empty: none), judged at the next crossing.
+        self.peaks = [-1.0, -1.0]
+        self.pending: list[float] = []
         #: Accepted half periods since the reset.
         self.n_accepted = 0
 
@@ -156,27 +169,37 @@ class RopeStiffnessEstimator:
             self.l_int += l * h
             self.peak = max(self.peak, abs(y))
             return self.EA_hat
-        # Zero crossing at the fraction f of the step (linear interpolation).
+        # Zero crossing at the fraction f of the step (linear interpolation): it closes a
+        # half cycle; the one before is judged now that the peak after it is known.
         f = y0 / (y0 - y)
         half = self.since + f * h
-        l_mean = (self.l_int + l * f * h) / half if half > 0.0 else l
-        thr = self.threshold(h, w)
-        if (self.peak_before >= thr and self.peak >= thr and self.n_noise >= N_WARMUP
-                and half > 0.0):
-            w_m = math.pi / half
-            lm = l_mean * m_l
-            lo, hi = self.EA0 / self.ratio, self.EA0 * self.ratio
-            if lo / GATE_MARGIN ** 2 <= w_m * w_m * lm <= hi * GATE_MARGIN ** 2:
-                EA_m = max(lo, min(hi, w_m * w_m * lm))
-                snr = min(self.peak, self.peak_before) / (K_FULL * thr)
-                a = (1.0 - math.exp(-half / self.tau)) * min(1.0, snr * snr)
-                self.EA_hat += a * (EA_m - self.EA_hat)
-                self.n_accepted += 1
-        self.peak_before = self.peak
+        if self.pending and self.n_noise >= N_WARMUP:
+            self._take(*self.pending, (*self.peaks, self.peak), self.threshold(h, w), m_l)
+        self.pending = [half, (self.l_int + l * f * h) / half] if half > 0.0 else []
+        self.peaks = [self.peaks[1], self.peak]
         self.peak = abs(y)
         self.since = (1.0 - f) * h
         self.l_int = l * self.since
         return self.EA_hat
+
+    def _take(self, half: float, l_mean: float, peaks: tuple[float, float, float],
+              thr: float, m_l: float) -> None:
+        """Update from the half period ``half`` (s) at the mean rope length ``l_mean`` (m)
+        if the peaks before, of and after it (N) show a free bounce above the threshold
+        ``thr`` (N); ``m_l``: load mass (kg)."""
+        p0, p1, p2 = peaks
+        if not (min(peaks) >= thr and DECAY_MIN * p0 <= p1 <= GROWTH_MAX * p0
+                and DECAY_MIN * p1 <= p2 <= GROWTH_MAX * p1):
+            return
+        w_m = math.pi / half
+        EA_m = w_m * w_m * l_mean * m_l
+        lo, hi = self.EA0 / self.ratio, self.EA0 * self.ratio
+        if not lo / GATE_MARGIN ** 2 <= EA_m <= hi * GATE_MARGIN ** 2:
+            return
+        snr = min(peaks) / (K_FULL * thr)
+        a = (1.0 - math.exp(-half / self.tau)) * min(1.0, snr * snr)
+        self.EA_hat += a * (max(lo, min(hi, EA_m)) - self.EA_hat)
+        self.n_accepted += 1
 
     def get_state(self) -> dict[str, Any]:
         """JSON-able hidden state."""
@@ -184,8 +207,8 @@ class RopeStiffnessEstimator:
                 "bp": [n.get_state() for n in self.bp], "notch_T": self.notch_T.get_state(),
                 "d_prev": list(self.d_prev), "var_noise": self.var_noise,
                 "n_noise": self.n_noise, "y_prev": self.y_prev, "since": self.since,
-                "l_int": self.l_int, "peak": self.peak, "peak_before": self.peak_before,
-                "n_accepted": self.n_accepted}
+                "l_int": self.l_int, "peak": self.peak, "peaks": list(self.peaks),
+                "pending": list(self.pending), "n_accepted": self.n_accepted}
 
     def set_state(self, state: dict[str, Any]) -> None:
         """Restore :meth:`get_state`."""
@@ -202,7 +225,8 @@ class RopeStiffnessEstimator:
         self.since = float(state["since"])
         self.l_int = float(state["l_int"])
         self.peak = float(state["peak"])
-        self.peak_before = float(state["peak_before"])
+        self.peaks = [float(v) for v in state["peaks"]]
+        self.pending = [float(v) for v in state["pending"]]
         self.n_accepted = int(state["n_accepted"])
 
 
