@@ -31,8 +31,10 @@ from cranefmu.tools.closed_loop import ClosedLoop
 CONFIG = Path(__file__).resolve().parents[1] / "sim_configs" / "realistic_xyz.toml"
 DRIVES = (("F_trolley", "drive_trolley"), ("F_bridge_right", "drive_bridge_right"),
           ("F_bridge_left", "drive_bridge_left"))
+#: The notches stay at the modelled bounce (the config's online rope-stiffness estimate
+#: off; with it one notch follows the rope, tests/test_rope_stiffness.py).
 FAST = {"observer_pole_load": 40.0, "load_force_filter_pole": 60.0,
-        "load_force_notch_zeta": 0.5}
+        "load_force_notch_zeta": 0.5, "rope_EA_adapt": 0.0}
 
 pytestmark = pytest.mark.slow
 

@@ -24,6 +24,7 @@ from cranefmu.cosim.master import simulate_system
 from cranefmu.runtime.control.controller import CraneController
 from cranefmu.runtime.control.rope import RopeStiffnessEstimator
 from cranefmu.runtime.errors import ParameterError
+from test_load_force_bandstop import FAST, max_skew
 from test_robust_parameters import run_refusals
 
 REALISTIC = Path(__file__).resolve().parents[1] / "sim_configs" / "realistic_xyz.toml"
@@ -221,3 +222,12 @@ def test_realistic_crane_with_the_rope_off_its_model(fmu_dir: Path, factor: floa
     assert off == pytest.approx(missed, rel=0.15)
     # With it, a small part of that (measured 0.27 mm soft, 0.05 mm stiff).
     assert on < 0.1 * missed
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("factor", [0.5, 1.5])
+def test_one_notch_at_the_estimated_bounce_keeps_a_fast_load_force_path(factor: float) -> None:
+    # The fast load-force path of tests/test_load_force_bandstop.py, whose one notch at the
+    # modelled bounce runs away with the rope half or one and a half times as stiff: at
+    # the estimated bounce it stays synchronised (measured 3.2 mm soft, 2.5 mm stiff).
+    assert max_skew({**FAST, "rope_EA_adapt": 1.0}, factor * EA0) <= 0.005
