@@ -217,10 +217,11 @@ def test_realistic_crane_with_the_rope_off_its_model(fmu_dir: Path, factor: floa
     off = vertical_steady_error(fmu_dir, EA, 0.0)
     on = vertical_steady_error(fmu_dir, EA, 1.0)
     # Without the estimate the load hangs off by the stretch the model misses,
-    # l T (1/EA − 1/EA0) at 2.5 m with 2.1 t: 11.2 mm (soft), 3.7 mm (stiff).
+    # l T (1/EA − 1/EA0) at 2.5 m with 2.1 t: 11.20 mm (soft), 3.73 mm (stiff); measured
+    # 11.18 mm and 3.74 mm.
     missed = abs(2.5 * T0 * (1.0 / EA - 1.0 / EA0))
     assert off == pytest.approx(missed, rel=0.15)
-    # With it, a small part of that (measured 0.27 mm soft, 0.05 mm stiff).
+    # With it, a small part of that (measured 0.35 mm soft, 0.036 mm stiff).
     assert on < 0.1 * missed
 
 

@@ -96,8 +96,8 @@ class RopeStiffnessEstimator:
     Args:
         EA0: modelled stiffness, N (> 0): the start value and the centre of the clamp.
         ratio: clamp factor r (> 1): ``EA_hat`` stays within ``[EA0/r, EA0 r]``.
-        tau: time constant of the estimate, s (> 0; time counted in accepted half
-            periods only).
+        tau: time constant of the estimate, s (> 0), counted over the half periods taken
+            at full weight (step 4 of the module doc).
     """
 
     def __init__(self, EA0: float, ratio: float, tau: float) -> None:
