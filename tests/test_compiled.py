@@ -63,7 +63,7 @@ def test_default_build_is_compiled_and_logs_it_at_instantiation(fmi, fmu_paths,
                                                                 fmu3_paths) -> None:
     assert package_tag() == package_tag(build_variant(True)) != package_tag("interpreted")
     paths = fmu_paths if fmi == 2 else fmu3_paths
-    hot = {"CranePlant": "plant", "CraneController": "control.controller",
+    hot = {"CranePlant": "plant_dynamics", "CraneController": "control.controller",
            "CraneTrajectory": "trajectory", "Drive": "drive"}
     for name, path in paths.items():
         shipped = _extensions(path)
