@@ -1,5 +1,6 @@
-"""The benchmark's machinery (cranefmu.tools.bench), checked for what it counts, never for speed:
-FMI call timing through the master and the trivial stand-in FMUs of the floor measurement."""
+"""The benchmark's machinery (cranefmu.tools.bench and its bench_* modules), checked for what
+it counts, never for speed: FMI call timing through the master and the trivial stand-in FMUs of
+the floor measurement."""
 
 from __future__ import annotations
 
@@ -10,6 +11,8 @@ import pytest
 
 from cranefmu.cosim.master import FmuSpec, System, read_model_description, simulate_system
 from cranefmu.tools import bench
+from cranefmu.tools.bench_systems import ships_compiled, trivial_system
+from cranefmu.tools.bench_timing import CallTimes, timed_slave_factory
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -27,8 +30,8 @@ def test_timed_slave_factory_counts_every_fmi_call_and_leaves_the_master_unchang
 
     system = _chain(fmu_paths["Drive"])
     original = master.Slave
-    times = bench.CallTimes()
-    res = simulate_system(system, slave_factory=bench.timed_slave_factory(times))
+    times = CallTimes()
+    res = simulate_system(system, slave_factory=timed_slave_factory(times))
     assert master.Slave is original
     steps = 10
     acc = {k: v for k, v in times.acc.items()}
@@ -44,7 +47,7 @@ def test_timed_slave_factory_counts_every_fmi_call_and_leaves_the_master_unchang
 def test_trivial_fmus_declare_the_same_variables_and_do_nothing(
         tmp_path: Path, fmu_paths: dict[str, Path]) -> None:
     system = _chain(fmu_paths["Drive"])
-    triv = bench.trivial_system(system, tmp_path)
+    triv = trivial_system(system, tmp_path)
     orig = read_model_description(system.fmus[0].path)
     new = read_model_description(triv.fmus[0].path)
     assert new.modelName == "TrivialDrive"
@@ -62,8 +65,8 @@ def test_bench_times_the_interpreted_build_and_each_fmu_against_its_floor(
     from cranefmu.build import compile_support
 
     compiled = compile_support().enabled
-    assert bench.ships_compiled(fmu_dir / "CranePlant.fmu") == compiled
-    assert not bench.ships_compiled(interpreted_fmu_dir / "CranePlant.fmu")
+    assert ships_compiled(fmu_dir / "CranePlant.fmu") == compiled
+    assert not ships_compiled(interpreted_fmu_dir / "CranePlant.fmu")
     out = io.StringIO()
     fig = bench.bench(REPO / "sim_configs" / "reference_xyz.toml", [1e-3], 0.3, libcosim=False,
                 sweep=False, monte_carlo=False, memory=False, fmu_dir=fmu_dir, out=out)

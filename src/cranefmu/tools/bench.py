@@ -1,5 +1,9 @@
 """Benchmarks of the co-simulation (``cranefmu bench``): prints figures, asserts nothing.
 
+This module runs the measurements and prints them; how a run is timed is
+:mod:`.bench_timing`, what is run (systems, trivial stand-ins, memory) :mod:`.bench_systems`,
+the sweep throughput :mod:`.bench_sweeps`.
+
 Measured in one run, for a scenario config (default ``sim_configs/reference_xyz.toml``):
 
 * **doStep cost per FMU**: wall time inside each instance's ``fmi2DoStep`` per
@@ -8,9 +12,9 @@ Measured in one run, for a scenario config (default ``sim_configs/reference_xyz.
 * **master overhead**: ``(T_wall - T_fmu) / T_wall``, where ``T_fmu`` is the time spent inside
   every FMI call (instantiate ... free) and ``T_wall`` the wall time of
   :func:`cranefmu.cosim.master.simulate_system`. The calls are timed through the master's
-  slave-factory hook (:func:`timed_slave_factory`: a Slave subclass whose ctypes entry points
-  are wrapped); the wrappers' own cost is measured against an empty callable and removed
-  from ``T_wall``.
+  slave-factory hook (:func:`~.bench_timing.timed_slave_factory`: a Slave subclass whose
+  ctypes entry points are wrapped); the wrappers' own cost is measured against an empty
+  callable and removed from ``T_wall``.
 * **real-time factor** ``RTF = simulated time / wall time`` at each communication step asked
   for (default 1 ms and 5 ms), without timing wrappers; when the FMUs ship the compiled
   runtime, also that of an interpreted build of the same sources at the first step,
@@ -26,8 +30,10 @@ Measured in one run, for a scenario config (default ``sim_configs/reference_xyz.
 * **sweep throughput**: a small sweep with 1 and with 2 local worker processes
   (variants per second and their ratio).
 * **Monte Carlo throughput**: variants per minute of the whole scenario with 2 local
-  workers on a 4 x 4 grid over load mass and rope length (:func:`monte_carlo_rate`).
-* **memory**: resident set size per FMU instance (:func:`instance_rss`, a fresh process).
+  workers on a 4 x 4 grid over load mass and rope length
+  (:func:`~.bench_sweeps.monte_carlo_rate`).
+* **memory**: resident set size per FMU instance (:func:`~.bench_systems.instance_rss`, a
+  fresh process).
 * optionally a cProfile listing of one run (``--profile``).
 """
 
@@ -35,423 +41,19 @@ from __future__ import annotations
 
 import math
 import os
-import subprocess
 import sys
 import tempfile
-import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any, TextIO
 
-from ..build.bundle import ENTRY_PRELUDE
-from ..cosim.master import FmuSpec, Slave, System, read_model_description, simulate_system
-from ..runtime.errors import CraneError
+from ..cosim.master import read_model_description
+from .bench_sweeps import monte_carlo_rate, sweep_throughput
+from .bench_systems import instance_rss, load_system, ships_compiled, trivial_system
+from .bench_timing import profile_run, run_libcosim, run_plain, run_timed
 
 DEFAULT_CONFIG = Path("sim_configs/reference_xyz.toml")
-
-
-def ships_compiled(fmu: Path | str) -> bool:
-    """Whether the FMU file ships the compiled runtime (extension modules of the bundle)."""
-    import zipfile
-
-    with zipfile.ZipFile(fmu) as z:
-        return any(n.startswith("resources/cranefmu_") and n.endswith((".so", ".pyd"))
-                   for n in z.namelist())
-
-
-# -- timing of FMI calls ---------------------------------------------------------------------
-
-
-class CallTimes:
-    """Accumulated wall time (s) and call count per instance and call kind."""
-
-    def __init__(self) -> None:
-        self.acc: dict[tuple[str, str], list[float]] = {}
-
-    def slot(self, inst: str, kind: str) -> list[float]:
-        """The ``[seconds, calls]`` accumulator of one instance and kind."""
-        return self.acc.setdefault((inst, kind), [0.0, 0])
-
-    def total(self, kind: str | None = None) -> float:
-        """Seconds inside FMI calls (of one kind, or all)."""
-        return sum(v[0] for (_, k), v in self.acc.items() if kind is None or k == kind)
-
-    def calls(self) -> int:
-        """Number of timed calls."""
-        return int(sum(v[1] for v in self.acc.values()))
-
-
-#: Clock of the call timing: CPU time of the calling thread, which runs the master and (in
-#: process, through pythonfmu) the FMUs' code, so other load on the machine does not count.
-CLOCK = time.thread_time
-
-
-def _timed(fn: Callable[..., Any], acc: list[float]) -> Callable[..., Any]:
-    pc = CLOCK
-
-    def call(*args: Any) -> Any:
-        t0 = pc()
-        r = fn(*args)
-        acc[0] += pc() - t0
-        acc[1] += 1
-        return r
-    return call
-
-
-def wrapper_cost(n: int = 200_000) -> tuple[float, float]:
-    """What one timing wrapper adds to a call, in s: ``(to the wall time, to the timed
-    interval)``, measured around an empty callable (best of three)."""
-    acc = [0.0, 0]
-
-    def nop(*a: Any) -> int:
-        return 0
-    w = _timed(nop, acc)
-    pc = CLOCK
-    best = (math.inf, math.inf)
-    for _ in range(3):
-        t0 = pc()
-        for _ in range(n):
-            nop(1, 2, 3, 4)
-        t_plain = pc() - t0
-        acc[0] = 0.0
-        t0 = pc()
-        for _ in range(n):
-            w(1, 2, 3, 4)
-        t_wrapped = pc() - t0
-        best = min(best, ((t_wrapped - t_plain) / n, max(0.0, (acc[0] - t_plain) / n)))
-    return max(0.0, best[0]), best[1]
-
-
-def timed_slave_factory(times: CallTimes) -> type[Slave]:
-    """A slave factory for :func:`~cranefmu.cosim.master.simulate_system` that times every
-    FMI call of the run into ``times``: doStep, get and set per step, and the set-up calls
-    (instantiate, parameters, initialisation, terminate/free) as ``"setup"``."""
-
-    class TimedSlave(Slave):
-        def __init__(self, spec: FmuSpec, md: Any, unzipdir: str) -> None:
-            super().__init__(spec, md, unzipdir)
-            n = spec.name
-            self.do_step_call = _timed(self.do_step_call, times.slot(n, "doStep"))
-            self.get_calls = {k: _timed(f, times.slot(n, "get"))
-                              for k, f in self.get_calls.items()}
-            self.set_calls = {k: _timed(f, times.slot(n, "set"))
-                              for k, f in self.set_calls.items()}
-
-        def _setup(self, fn: Callable[..., Any], *args: Any) -> Any:
-            acc = times.slot(self.name, "setup")
-            t0 = CLOCK()
-            try:
-                return fn(*args)
-            finally:
-                acc[0] += CLOCK() - t0
-                acc[1] += 1
-
-        def instantiate(self, start: float, stop: float) -> None:
-            self._setup(super().instantiate, start, stop)
-
-        def set_parameters(self) -> None:
-            self._setup(super().set_parameters)
-
-        def enter_init(self) -> None:
-            self._setup(super().enter_init)
-
-        def exit_init(self) -> None:
-            self._setup(super().exit_init)
-
-        def close(self) -> None:
-            self._setup(super().close)
-
-    return TimedSlave
-
-
-# -- systems ---------------------------------------------------------------------------------
-
-
-#: Signals recorded in the benchmark runs (all tools record the same, few columns).
-BENCH_RECORD = ("x_load", "y_load", "z_load", "x_ref", "y_ref", "z_ref")
-
-
-def load_system(config: Path, step: float | None = None, stop: float | None = None,
-                fmu_dir: Path | None = None) -> System:
-    """The master :class:`~cranefmu.cosim.master.System` of a scenario config, with optional step
-    (s), stop time (s) and FMU folder (``fmu_dir`` of :func:`cranefmu.cosim.config.load_config`),
-    recording only :data:`BENCH_RECORD` (where present)."""
-    from ..cosim.config import load_config
-
-    system = load_config(config, fmu_dir=fmu_dir).system
-    changes: dict[str, Any] = {}
-    if step is not None:
-        changes["step"] = step
-    if stop is not None:
-        h = step or system.step
-        changes["stop"] = system.start + round((stop - system.start) / h) * h
-    record = [f"{f.name}.{v.name}" for f in system.fmus
-              for v in read_model_description(f.path).modelVariables
-              if v.causality == "output" and v.name in BENCH_RECORD]
-    if record:
-        changes["record"] = record
-    return replace(system, **changes)
-
-
-_TRIVIAL_TEMPLATE = '''"""Trivial stand-in for {model}: same variables, no work (bench floor)."""
-''' + ENTRY_PRELUDE + '''
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String  # noqa: E402
-from pythonfmu.enums import Fmi2Initial  # noqa: E402
-
-PARAMS = {params!r}
-STRINGS = {strings!r}
-INPUTS = {inputs!r}
-OUTPUTS = {outputs!r}
-
-
-class {cls}(Fmi2Slave):
-    """Declares {model}'s variables; do_step does nothing."""
-
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        for n, v in PARAMS.items():
-            setattr(self, n, v)
-            self.register_variable(Real(n, causality=Fmi2Causality.parameter,
-                                        variability=Fmi2Variability.tunable), nested=False)
-        for n, v in STRINGS.items():
-            setattr(self, n, v)
-            self.register_variable(String(n, causality=Fmi2Causality.parameter,
-                                          variability=Fmi2Variability.fixed), nested=False)
-        for n in INPUTS:
-            setattr(self, n, 0.0)
-            self.register_variable(Real(n, causality=Fmi2Causality.input,
-                                        variability=Fmi2Variability.continuous), nested=False)
-        for n in OUTPUTS:
-            setattr(self, n, 0.0)
-            self.register_variable(Real(n, causality=Fmi2Causality.output,
-                                        variability=Fmi2Variability.continuous,
-                                        initial=Fmi2Initial.exact), nested=False)
-
-    def do_step(self, current_time, step_size):
-        return True
-'''
-
-
-def trivial_system(system: System, out_dir: Path) -> System:
-    """``system`` with every FMU replaced by a trivial pythonfmu FMU of the same variables.
-
-    Args:
-        system: A master System.
-        out_dir: Folder for the generated sources and FMUs.
-    """
-    out_dir.mkdir(parents=True, exist_ok=True)
-    built: dict[str, Path] = {}
-    fmus = []
-    for f in system.fmus:
-        key = str(Path(f.path).resolve())
-        if key not in built:
-            md = read_model_description(key)
-            model = md.coSimulation.modelIdentifier
-            cls = f"Trivial{model}"
-            real = [v for v in md.modelVariables if v.type == "Real"]
-            src = _TRIVIAL_TEMPLATE.format(
-                model=model, cls=cls,
-                params={v.name: float(v.start or 0.0) for v in real
-                        if v.causality == "parameter"},
-                strings={v.name: str(v.start or "") for v in md.modelVariables
-                         if v.type == "String" and v.causality == "parameter"},
-                inputs=[v.name for v in real if v.causality == "input"],
-                outputs=[v.name for v in real if v.causality == "output"])
-            script = out_dir / f"{cls}.py"
-            script.write_text(src)
-            # A separate process: after an FMU ran here, "pythonfmu" in sys.modules may be an
-            # FMU's bundled copy, which lacks the builder's binaries.
-            dest = out_dir / f"{cls}.fmu"
-            subprocess.run(
-                [sys.executable, "-c",
-                 "import sys; from pythonfmu.builder import FmuBuilder; "
-                 "FmuBuilder.build_FMU(sys.argv[1], dest=sys.argv[2])", str(script), str(dest)],
-                check=True, capture_output=True, cwd=out_dir)
-            built[key] = dest
-        fmus.append(replace(f, path=built[key]))
-    return replace(system, fmus=fmus)
-
-
-# -- measurements ----------------------------------------------------------------------------
-
-
-def run_plain(system: System) -> tuple[float, float]:
-    """Wall time and CPU time (s) of one :func:`~cranefmu.cosim.master.simulate_system` run.
-
-    The CPU time (this process, all threads) is what the run costs on an idle core; the
-    machine's other load only inflates the wall time.
-    """
-    c0, t0 = time.process_time(), time.perf_counter()
-    simulate_system(system)
-    return time.perf_counter() - t0, time.process_time() - c0
-
-
-def run_timed(system: System) -> dict[str, Any]:
-    """One run with every FMI call timed (CPU time of this thread, :data:`CLOCK`).
-
-    Returns:
-        ``{"wall", "fmu", "overhead_share", "steps", "per_instance": {inst: {kind: s/step}}}``;
-        ``wall`` (the run's CPU time) and ``fmu`` are corrected for the timing wrappers' own
-        cost.
-    """
-    times = CallTimes()
-    cost, bias = wrapper_cost()
-    t0 = CLOCK()
-    simulate_system(system, slave_factory=timed_slave_factory(times))
-    wall = CLOCK() - t0
-    wall_corr = wall - cost * times.calls()
-    fmu = times.total() - bias * times.calls()
-    steps = int(round((system.stop - system.start) / system.step))
-    per: dict[str, dict[str, float]] = {}
-    for (inst, kind), (sec, _n) in times.acc.items():
-        sec -= bias * _n
-        per.setdefault(inst, {})[kind] = sec / steps if kind != "setup" else sec
-    return {"wall": wall_corr, "wall_raw": wall, "fmu": fmu,
-            "overhead_share": (wall_corr - fmu) / wall_corr, "steps": steps,
-            "per_instance": per, "wrapper_cost": cost, "calls": times.calls()}
-
-
-def run_libcosim(system: System) -> tuple[float, float]:
-    """Wall and CPU time (s) of the same system exported as SSP
-    (:func:`cranefmu.cosim.ssp.export_ssp`) and run by libcosim
-    (:func:`cranefmu.cosim.osp.simulate_ssp_libcosim`, Jacobi), loading included."""
-    from ..cosim.osp import simulate_ssp_libcosim
-    from ..cosim.ssp import export_ssp
-
-    with tempfile.TemporaryDirectory(prefix="cranefmu_bench_ssp_") as tmp:
-        ssp = export_ssp(system, Path(tmp) / "bench.ssp")
-        c0, t0 = time.process_time(), time.perf_counter()
-        simulate_ssp_libcosim(ssp, record=system.record, step=system.step, stop=system.stop)
-        return time.perf_counter() - t0, time.process_time() - c0
-
-
-def sweep_throughput(config: Path, stop: float, n_variants: int = 6,
-                     fmu_dir: Path | None = None) -> dict[int, dict[str, float]]:
-    """A small sweep (load masses) with 1 and 2 local workers.
-
-    Returns:
-        workers -> ``{"rate"``: variants per second of wall time, ``"cpu_share"``: CPU time
-        of the variants / their wall time (1 = never waited for a CPU)``}``.
-    """
-    from ..sweep import load_sweep, run_sweep
-
-    out: dict[int, dict[str, float]] = {}
-    with tempfile.TemporaryDirectory(prefix="cranefmu_bench_sweep_") as tmp:
-        tmpd = Path(tmp)
-        sweep = tmpd / "bench_sweep.toml"
-        sweep.write_text(
-            f'[sweep]\nbase = "{Path(config).resolve().as_posix()}"\nstop = {stop!r}\n'
-            f"[grid]\n\"plant.m_load\" = {{linspace = [1000.0, 4000.0, {n_variants}]}}\n")
-        spec = load_sweep(sweep)
-        if fmu_dir is not None:
-            spec = replace(spec, fixed={**spec.fixed, "fmu_dir": str(Path(fmu_dir).resolve())})
-        for workers in (1, 2):
-            t0 = time.perf_counter()
-            outcome = run_sweep(spec, tmpd / f"w{workers}", workers=workers, progress=False)
-            wall = time.perf_counter() - t0
-            bad = [r["error"] for r in outcome.records.values() if r["status"] != "ok"]
-            if bad:
-                raise CraneError(f"benchmark sweep variant failed: {bad[0]}")
-            recs = outcome.records.values()
-            out[workers] = {"rate": len(outcome.records) / wall,
-                            "cpu_share": sum(r["cpu_s"] for r in recs)
-                            / sum(r["wall_s"] for r in recs)}
-    return out
-
-
-def monte_carlo_rate(config: Path, fmu_dir: Path | None = None, workers: int = 2,
-                     grid: int = 4) -> dict[str, float]:
-    """Variants per minute (wall time) of the whole scenario ``config`` (its own stop time)
-    with ``workers`` local worker processes on a ``grid x grid`` grid over the load mass
-    (100 ... 5100 kg) and the rope length (0.5 ... 5 m, the sweep's ``rope_length``).
-
-    Returns:
-        ``{"variants", "wall", "per_minute", "cpu_share"}`` (cpu_share as in
-        :func:`sweep_throughput`).
-    """
-    from ..sweep import load_sweep, run_sweep
-
-    with tempfile.TemporaryDirectory(prefix="cranefmu_bench_mc_") as tmp:
-        tmpd = Path(tmp)
-        sweep = tmpd / "bench_mc.toml"
-        sweep.write_text(
-            f'[sweep]\nbase = "{Path(config).resolve().as_posix()}"\n'
-            f'[grid]\n"plant.m_load" = {{linspace = [100.0, 5100.0, {grid}]}}\n'
-            f"rope_length = {{linspace = [0.5, 5.0, {grid}]}}\n")
-        spec = load_sweep(sweep)
-        if fmu_dir is not None:
-            spec = replace(spec, fixed={**spec.fixed, "fmu_dir": str(Path(fmu_dir).resolve())})
-        t0 = time.perf_counter()
-        outcome = run_sweep(spec, tmpd / "out", workers=workers, progress=False)
-        wall = time.perf_counter() - t0
-        recs = list(outcome.records.values())
-        bad = [r["error"] for r in recs if r["status"] != "ok"]
-        if bad:
-            raise CraneError(f"Monte Carlo benchmark variant failed: {bad[0]}")
-        return {"variants": len(recs), "wall": wall, "per_minute": 60.0 * len(recs) / wall,
-                "cpu_share": sum(r["cpu_s"] for r in recs) / sum(r["wall_s"] for r in recs)}
-
-
-_RSS_CODE = """
-import json, sys
-from cranefmu.cosim.slave import extracted_folder
-from cranefmu.cosim.checks import read_model_description
-from cranefmu.cosim.system import FmuSpec
-from cranefmu.cosim.slave import Slave
-
-def rss():
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024.0
-
-out = {}
-for path in sys.argv[1:]:
-    md = read_model_description(path)
-    folder = extracted_folder(path)
-    before = rss()
-    sizes = []
-    for k in range(2):
-        s = Slave(FmuSpec(f"{md.modelName}_{k}", path), md, folder)
-        s.instantiate(0.0, 1.0)
-        s.enter_init()
-        s.exit_init()
-        sizes.append(rss())
-    out[md.modelName] = [sizes[0] - before, sizes[1] - sizes[0]]
-print(json.dumps(out))
-"""
-
-
-def instance_rss(paths: Sequence[Path]) -> dict[str, tuple[float, float]]:
-    """Resident set size [MiB] an FMU instance adds, measured in a fresh process: model
-    name -> ``(first instance, incl. its library and imports; a second instance)``, each
-    instantiated and initialised. The
-    FMUs are loaded in the order given (a later FMU of the same build shares the bundle's
-    modules already imported)."""
-    import json
-
-    res = subprocess.run([sys.executable, "-c", _RSS_CODE, *map(str, paths)], check=True,
-                         capture_output=True, text=True)
-    return {k: (v[0], v[1]) for k, v in json.loads(res.stdout.strip().splitlines()[-1]).items()}
-
-
-def profile_run(system: System, top: int = 20) -> str:
-    """cProfile listing (by own time) of one run."""
-    import cProfile
-    import io
-    import pstats
-
-    prof = cProfile.Profile()
-    prof.enable()
-    simulate_system(system)
-    prof.disable()
-    s = io.StringIO()
-    pstats.Stats(prof, stream=s).sort_stats("tottime").print_stats(top)
-    return s.getvalue()
-
-
-# -- command line ----------------------------------------------------------------------------
 
 
 def bench(config: Path, steps: Sequence[float], stop: float | None, *, floor: bool = True,
