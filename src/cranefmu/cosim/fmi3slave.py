@@ -16,13 +16,11 @@ description.
 from __future__ import annotations
 
 import ctypes
-from collections import deque
 from collections.abc import Callable
 from typing import Any
 
-from .checks import model_variables
 from .fmi3types import FMI3_SUFFIX, is_fmi3
-from .slave import _LOG_LIMIT, FMI_STATUS, CallFailed, Slave
+from .slave import FMI_STATUS, CallFailed, Slave, SlaveBase
 from .system import FmuSpec
 
 
@@ -31,7 +29,7 @@ def make_slave(spec: FmuSpec, md: Any, unzipdir: str) -> Slave | Slave3:
     return Slave3(spec, md, unzipdir) if is_fmi3(md) else Slave(spec, md, unzipdir)
 
 
-class Slave3:
+class Slave3(SlaveBase):
     """An instantiated FMI 3.0 co-simulation FMU with raw ctypes access for the stepping loop.
 
     Args:
@@ -42,18 +40,14 @@ class Slave3:
     """
 
     DO_STEP = "fmi3DoStep"
+    TERMINATE = "fmi3Terminate"
+    FREE = "fmi3FreeInstance"
     INSTANTIATE = "fmi3InstantiateCoSimulation"
 
     def __init__(self, spec: FmuSpec, md: Any, unzipdir: str) -> None:
         from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64
 
-        self.name = spec.name
-        self.spec = spec
-        self.md = md
-        self.vars = model_variables(md)
-        self.log: deque[str] = deque(maxlen=_LOG_LIMIT)
-        self.instantiated = False
-        self.state = "created"  # created / ok / error / fatal / terminated
+        super().__init__(spec, md)
         self._start, self._stop = 0.0, None
         self.fmu = FMU3Slave(guid=md.instantiationToken, unzipDirectory=unzipdir,
                              modelIdentifier=md.coSimulation.modelIdentifier,
@@ -104,11 +98,6 @@ class Slave3:
 
     # Each FMI call below raises CallFailed on a status above warning.
 
-    def check(self, call: str, status: int) -> None:
-        if status > 1:
-            self.state = "fatal" if status == 4 else "error"
-            raise CallFailed(self, call, status)
-
     def _log_message(self, env: Any, status: int, category: bytes | None,
                      message: bytes | None) -> None:
         label = FMI_STATUS[status] if 0 <= status < len(FMI_STATUS) else str(status)
@@ -145,8 +134,7 @@ class Slave3:
                 buf = (ctypes.c_char_p * 1)(str(value).encode())
             st = fn(c, vr, 1, buf, 1)
             if st > 1:
-                self.state = "fatal" if st == 4 else "error"
-                raise CallFailed(self, f"fmi3Set{suffix}", st, f"setting {name} = {value!r}")
+                self.check(f"fmi3Set{suffix}", st, f"setting {name} = {value!r}")
 
     def enter_init(self) -> None:
         self.check("fmi3EnterInitializationMode", self._dll.fmi3EnterInitializationMode(
@@ -156,21 +144,3 @@ class Slave3:
     def exit_init(self) -> None:
         self.check("fmi3ExitInitializationMode",
                    self._dll.fmi3ExitInitializationMode(self.fmu.component))
-
-    def close(self) -> None:
-        """Terminate (when FMI allows it) and free the instance; never raises."""
-        if self.instantiated and self.state in ("ok",):
-            try:
-                self._dll.fmi3Terminate(self.fmu.component)
-            except Exception:
-                pass
-        if self.instantiated and self.state != "fatal":
-            try:
-                self._dll.fmi3FreeInstance(self.fmu.component)
-            except Exception:
-                pass
-        self.instantiated = False
-        try:
-            self.fmu.freeLibrary()
-        except Exception:
-            pass

@@ -5,7 +5,7 @@ Every FMI call raises :class:`CallFailed` on a status above warning. A slave is 
 the run through a *slave factory* (default :class:`Slave`); a subclass may wrap the ctypes
 entry points in :attr:`Slave.do_step_call`, :attr:`Slave.get_calls` and
 :attr:`Slave.set_calls` before the ports are built (``cranefmu bench`` times every FMI call
-this way, see :mod:`cranefmu.tools.bench`).
+this way, see :mod:`cranefmu.tools.bench_timing`).
 """
 
 from __future__ import annotations
@@ -126,24 +126,26 @@ def _callbacks() -> Any:
     return _CALLBACKS[0]
 
 
-class Slave:
-    """An instantiated FMI 2.0 FMU with raw ctypes access for the stepping loop (FMI 3.0:
-    :class:`cranefmu.cosim.fmi3slave.Slave3`).
+class SlaveBase:
+    """What the FMI 2.0 and the FMI 3.0 slave share: the instance's bookkeeping, the status
+    check of every call and closing (:class:`Slave`, :class:`cranefmu.cosim.fmi3slave.Slave3`).
+
+    Subclasses set ``fmu`` (fmpy's FMU object) and name their FMI version's calls in
+    ``TERMINATE`` and ``FREE``.
 
     Attributes:
         name: Instance name.
         md: fmpy model description.
         log: The instance's most recent log messages, ``"[status] text"``.
-        do_step_call: ctypes ``fmi2DoStep(component, t, h, noSetFMUStatePriorToCurrentPoint)``.
-        get_calls: FMI type -> ctypes ``fmi2Get<type>(component, vr, n, values)``.
-        set_calls: FMI type -> ctypes ``fmi2Set<type>(component, vr, n, values)``.
+        state: ``created``, ``ok``, ``error``, ``fatal`` or ``terminated``.
     """
 
-    DO_STEP = "fmi2DoStep"
+    DO_STEP: str
+    TERMINATE: str
+    FREE: str
+    fmu: Any
 
-    def __init__(self, spec: FmuSpec, md: Any, unzipdir: str) -> None:
-        from fmpy.fmi2 import FMU2Slave
-
+    def __init__(self, spec: FmuSpec, md: Any) -> None:
         self.name = spec.name
         self.spec = spec
         self.md = md
@@ -152,6 +154,54 @@ class Slave:
         self.log: deque[str] = deque(maxlen=_LOG_LIMIT)
         self.instantiated = False
         self.state = "created"  # created / ok / error / fatal / terminated
+
+    def check(self, call: str, status: int, detail: str = "") -> None:
+        """Raise CallFailed (``detail`` in it) when ``status`` is above warning."""
+        if status > 1:
+            self.state = "fatal" if status == 4 else "error"
+            raise CallFailed(self, call, status, detail)
+
+    def close(self) -> None:
+        """Terminate (when FMI allows it) and free the instance; never raises."""
+        if self.instantiated and self.state in ("ok",):
+            try:
+                getattr(self.fmu.dll, self.TERMINATE)(self.fmu.component)
+            except Exception:
+                pass
+        if self.instantiated and self.state != "fatal":
+            try:
+                getattr(self.fmu.dll, self.FREE)(self.fmu.component)
+            except Exception:
+                pass
+        self.instantiated = False
+        if _LOG_SINKS.get(self.name) is self.log:
+            del _LOG_SINKS[self.name]
+        try:
+            self.fmu.freeLibrary()
+        except Exception:
+            pass
+
+
+class Slave(SlaveBase):
+    """An instantiated FMI 2.0 FMU with raw ctypes access for the stepping loop (FMI 3.0:
+    :class:`cranefmu.cosim.fmi3slave.Slave3`).
+
+    Attributes:
+        do_step_call: ctypes ``fmi2DoStep(component, t, h, noSetFMUStatePriorToCurrentPoint)``.
+        get_calls: FMI type -> ctypes ``fmi2Get<type>(component, vr, n, values)``.
+        set_calls: FMI type -> ctypes ``fmi2Set<type>(component, vr, n, values)``.
+
+    The instance's name, model description, log and state: :class:`SlaveBase`.
+    """
+
+    DO_STEP = "fmi2DoStep"
+    TERMINATE = "fmi2Terminate"
+    FREE = "fmi2FreeInstance"
+
+    def __init__(self, spec: FmuSpec, md: Any, unzipdir: str) -> None:
+        from fmpy.fmi2 import FMU2Slave
+
+        super().__init__(spec, md)
         self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
                              modelIdentifier=md.coSimulation.modelIdentifier,
                              instanceName=spec.name)
@@ -167,11 +217,6 @@ class Slave:
             "Boolean": dll.fmi2SetBoolean}
 
     # Each FMI call below raises CallFailed on a status above warning.
-
-    def check(self, call: str, status: int) -> None:
-        if status > 1:
-            self.state = "fatal" if status == 4 else "error"
-            raise CallFailed(self, call, status)
 
     def instantiate(self, start: float, stop: float) -> None:
         try:
@@ -205,8 +250,7 @@ class Slave:
                 st = dll.fmi2SetString(c, vr, 1, (ctypes.c_char_p * 1)(str(value).encode()))
                 call = "fmi2SetString"
             if st > 1:
-                self.state = "fatal" if st == 4 else "error"
-                raise CallFailed(self, call, st, f"setting {name} = {value!r}")
+                self.check(call, st, f"setting {name} = {value!r}")
 
     def enter_init(self) -> None:
         self.check("fmi2EnterInitializationMode",
@@ -216,29 +260,9 @@ class Slave:
         self.check("fmi2ExitInitializationMode",
                    self.fmu.dll.fmi2ExitInitializationMode(self.fmu.component))
 
-    def close(self) -> None:
-        """Terminate (when FMI allows it) and free the instance; never raises."""
-        if self.instantiated and self.state in ("ok",):
-            try:
-                self.fmu.dll.fmi2Terminate(self.fmu.component)
-            except Exception:
-                pass
-        if self.instantiated and self.state != "fatal":
-            try:
-                self.fmu.dll.fmi2FreeInstance(self.fmu.component)
-            except Exception:
-                pass
-        self.instantiated = False
-        if _LOG_SINKS.get(self.name) is self.log:
-            del _LOG_SINKS[self.name]
-        try:
-            self.fmu.freeLibrary()
-        except Exception:
-            pass
-
 
 #: Factory of the run's slaves: ``(spec, model description, extraction folder) -> Slave``.
-SlaveFactory = Callable[[FmuSpec, Any, str], Slave]
+SlaveFactory = Callable[[FmuSpec, Any, str], SlaveBase]
 
 
 class Port:
