@@ -51,6 +51,7 @@ from .bundle import (
     bundled_files,
     check_pythonfmu,
     entry_script,
+    member_changes,
     package_tag,
     prepare_build,
     rewrite_fmu,
@@ -102,33 +103,22 @@ def build_fmu(name: str, out_dir: Path | str, native: bool | None = None,
     from pythonfmu.builder import FmuBuilder
 
     check_pythonfmu()
-    binary = f"binaries/linux64/{name}.so"
     with tempfile.TemporaryDirectory(prefix="cranefmu_build_") as tmp:
         tmpd = Path(tmp)
-        if bundle is None:
-            bundle = stage_bundle(tmpd / "bundle", compiled)
-        b = prepare_build(name, out_dir, native, 2, bundle)
+        b = prepare_build(name, out_dir, native, 2,
+                          bundle or stage_bundle(tmpd / "bundle", compiled))
         tag, cls, support, use_native = b.tag, b.cls, b.support, b.use_native
         script = f"{name}_{tag.split('_')[-1]}.py"
         raw = build_raw(lambda entry, files: FmuBuilder.build_FMU(
             entry, dest=tmpd / "raw" / f"{name}.fmu", project_files=files),
-            tmpd, bundle, script, entry_script(name, tag, script, bundle.compiled))
+            tmpd, b.bundle, script, entry_script(name, tag, script, b.bundle.compiled))
         key = (embedded_python.cache_key(NATIVE_SOURCE) + NATIVE_GUARD.read_bytes()
                + NATIVE_COMMON.read_bytes())
         wrapper = wrapper_bytes(support.compiler or "", support.libpython, support.soname,
                                 key) if use_native else None
-
-        def change(member: str, data: bytes) -> list[tuple[str, bytes]]:
-            if member == "modelDescription.xml":
-                md = patch_model_description(data, cls, tag, wrapper is not None)
-                if wrapper is None:
-                    return [(member, md)]
-                # What the wrapper checks calls against.
-                return [(member, md), (f"binaries/linux64/{name}.variables", variable_table(md))]
-            if wrapper is not None and member == binary:
-                return [(f"binaries/linux64/{name}.pythonfmu.so", data), (member, wrapper)]
-            return [(member, data)]
-
+        change = member_changes(
+            name, "linux64", lambda md: patch_model_description(md, cls, tag, use_native),
+            wrapper, "pythonfmu", variable_table if use_native else None)
         return rewrite_fmu(raw, b.out_dir / f"{name}.fmu", change)
 
 

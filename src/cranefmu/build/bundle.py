@@ -214,6 +214,41 @@ def rewrite_fmu(raw: Path, dest: Path,
     return dest
 
 
+def member_changes(name: str, platform: str, patch: Callable[[bytes], bytes],
+                   wrapper: bytes | None, library: str,
+                   table: Callable[[bytes], str | bytes] | None = None,
+                   drop: tuple[str, ...] = ()) -> Callable[[str, bytes], list[tuple[str, bytes]]]:
+    """The ``change`` of :func:`rewrite_fmu` that turns an FMI library's FMU of model
+    ``name`` into ours (both FMI versions' builders).
+
+    Args:
+        name: The model identifier.
+        platform: Folder of the Linux binary under ``binaries/``.
+        patch: modelDescription.xml as the library wrote it -> ours.
+        wrapper: The native wrapper, which replaces the library's binary
+            ``binaries/<platform>/<name>.so``; that one is kept as ``<name>.<library>.so``.
+            None ships the library's binary as it is.
+        table: Our modelDescription.xml -> the variable table the wrapper checks calls
+            against (:mod:`cranefmu.build.vartable`), written as
+            ``binaries/<platform>/<name>.variables``; None writes none.
+        drop: Prefixes of the members left out.
+    """
+    binary = f"binaries/{platform}/{name}.so"
+
+    def change(member: str, data: bytes) -> list[tuple[str, bytes]]:
+        if member.startswith(drop):
+            return []
+        if member == "modelDescription.xml":
+            md = patch(data)
+            if table is None:
+                return [(member, md)]
+            return [(member, md), (f"binaries/{platform}/{name}.variables", table(md))]
+        if wrapper is not None and member == binary:
+            return [(f"binaries/{platform}/{name}.{library}.so", data), (member, wrapper)]
+        return [(member, data)]
+    return change
+
+
 #: Source of the entry modules' path fix (the FMI 2.0 and the FMI 3.0 entry modules).
 USE_OWN_COPY = '''
 def _use_own_copy(tag, entry):

@@ -42,11 +42,21 @@ from .bundle import (
     available_fmus,
     build_raw,
     fmu_class_lines,
+    member_changes,
     prepare_build,
     rewrite_fmu,
     stage_bundle,
 )
-from .model_description import _fmt, place_units_and_experiment, set_unit_and_range
+from .model_description import (
+    _fmt,
+    child,
+    new_model_structure,
+    place_units_and_experiment,
+    serialise,
+    set_capabilities,
+    set_unit_and_range,
+    stamp,
+)
 from .native import NATIVE_COMMON, NativeSupport, wrapper_bytes
 from .units import Dimension, parse_unit
 from .vartable import variable_table3
@@ -107,16 +117,12 @@ def patch_model_description3(xml: bytes, cls: Any, tag: str, native: bool) -> by
     """
     root = ET.fromstring(xml)
     specs = cls.variable_specs()
-    root.set("generationTool", f"cranefmu {__version__} (bundle {tag}, PythonFMU3 "
-                               f"{PYTHONFMU3_VERSION}{', native wrapper' if native else ''})")
+    stamp(root, tag, f"PythonFMU3 {PYTHONFMU3_VERSION}", native)
     root.set("variableNamingConvention", "flat")
     desc = getattr(cls, "description", None) or cls.__name__
     root.set("description", f"{desc} [cranefmu {__version__}, {tag}]")
 
-    cs = root.find("CoSimulation")
-    if cs is None:
-        raise ValueError(f"{cls.__name__}: pythonfmu3 wrote no CoSimulation element")
-    for key, value in {
+    set_capabilities(root, cls, "pythonfmu3", {
         "needsExecutionTool": "false",
         "canHandleVariableCommunicationStepSize": "true",
         "canBeInstantiatedOnlyOncePerProcess": "false",
@@ -125,12 +131,9 @@ def patch_model_description3(xml: bytes, cls: Any, tag: str, native: bool) -> by
         "providesDirectionalDerivatives": "false",
         "providesAdjointDerivatives": "false",
         "hasEventMode": "false",
-    }.items():
-        cs.set(key, value)
+    })
 
-    mv = root.find("ModelVariables")
-    if mv is None:
-        raise ValueError(f"{cls.__name__}: pythonfmu3 wrote no ModelVariables")
+    mv = child(root, "ModelVariables", cls, "pythonfmu3")
     units: dict[str, Dimension] = {}
     outputs: list[str] = []
     for var in mv:
@@ -155,10 +158,7 @@ def patch_model_description3(xml: bytes, cls: Any, tag: str, native: bool) -> by
 
     place_units_and_experiment(root, units, cls)
 
-    old_ms = root.find("ModelStructure")
-    if old_ms is not None:
-        root.remove(old_ms)
-    ms = ET.SubElement(root, "ModelStructure")
+    ms = new_model_structure(root)
     for vr in outputs:
         # Outputs change only in doStep: no direct feed-through from any input.
         ET.SubElement(ms, "Output", {"valueReference": vr, "dependencies": ""})
@@ -166,8 +166,7 @@ def patch_model_description3(xml: bytes, cls: Any, tag: str, native: bool) -> by
         # No dependencies attribute: in initialisation mode an output may depend on every
         # parameter and input (the controller's initial command does).
         ET.SubElement(ms, "InitialUnknown", {"valueReference": vr})
-    ET.indent(root, space="  ")
-    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+    return serialise(root)
 
 
 # -- native wrapper -----------------------------------------------------------------------
@@ -214,33 +213,21 @@ def build_fmu3(name: str, out_dir: Path | str, native: bool | None = None,
     from pythonfmu3.builder import FmuBuilder
 
     _check_pythonfmu3()
-    binary = f"binaries/{PLATFORM}/{name}.so"
     with tempfile.TemporaryDirectory(prefix="cranefmu_build3_") as tmp:
         tmpd = Path(tmp)
-        if bundle is None:
-            bundle = stage_bundle(tmpd / "bundle", compiled)
-        b = prepare_build(name, out_dir, native, 3, bundle)
+        b = prepare_build(name, out_dir, native, 3,
+                          bundle or stage_bundle(tmpd / "bundle", compiled))
         tag, cls, support, use_native = b.tag, b.cls, b.support, b.use_native
         # Not the FMI 2.0 entry module's name: both run in one process (a mixed system), and
         # the libraries import the entry module by name.
         script = f"{name}_fmi3_{tag.split('_')[-1]}.py"
         raw = build_raw(lambda entry, files: FmuBuilder.build_FMU(
             entry, dest=tmpd / "raw", project_files=files),
-            tmpd, bundle, script, _entry_script3(name, tag, script, bundle.compiled))
+            tmpd, b.bundle, script, _entry_script3(name, tag, script, b.bundle.compiled))
         wrapper = wrapper3_bytes(support) if use_native else None
-
-        def change(member: str, data: bytes) -> list[tuple[str, bytes]]:
-            if member.startswith("sources/"):
-                return []
-            if member == "modelDescription.xml":
-                md = patch_model_description3(data, cls, tag, wrapper is not None)
-                # The variable table the wrapper checks calls against (vartable.py).
-                return [(member, md), (f"binaries/{PLATFORM}/{name}.variables",
-                                       variable_table3(md).encode())]
-            if wrapper is not None and member == binary:
-                return [(f"binaries/{PLATFORM}/{name}.pythonfmu3.so", data), (member, wrapper)]
-            return [(member, data)]
-
+        change = member_changes(
+            name, PLATFORM, lambda md: patch_model_description3(md, cls, tag, use_native),
+            wrapper, "pythonfmu3", lambda md: variable_table3(md).encode(), drop=("sources/",))
         return rewrite_fmu(raw, b.out_dir / f"{name}.fmu", change)
 
 

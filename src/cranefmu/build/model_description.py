@@ -65,6 +65,47 @@ def place_units_and_experiment(root: ET.Element, units: dict[str, Dimension],
     root.insert(list(root).index(root.find("ModelVariables")), de)
 
 
+def stamp(root: ET.Element, tag: str, library: str, native: bool) -> None:
+    """Name cranefmu, the bundle ``tag``, the FMI ``library`` (name and version) and the
+    native wrapper, when there is one, as the ``generationTool``."""
+    root.set("generationTool", f"cranefmu {__version__} (bundle {tag}, {library}"
+                               f"{', native wrapper' if native else ''})")
+
+
+def child(root: ET.Element, name: str, cls: type, library: str) -> ET.Element:
+    """The element ``name`` the FMI ``library`` wrote under ``root``.
+
+    Raises:
+        ValueError: It wrote none.
+    """
+    el = root.find(name)
+    if el is None:
+        raise ValueError(f"{cls.__name__}: {library} wrote no {name} element")
+    return el
+
+
+def set_capabilities(root: ET.Element, cls: type, library: str,
+                     flags: dict[str, str]) -> None:
+    """Set the ``CoSimulation`` element's capability attributes ``flags``."""
+    cs = child(root, "CoSimulation", cls, library)
+    for key, value in flags.items():
+        cs.set(key, value)
+
+
+def new_model_structure(root: ET.Element) -> ET.Element:
+    """An empty ``ModelStructure`` at the end of ``root`` in place of the library's."""
+    old_ms = root.find("ModelStructure")
+    if old_ms is not None:
+        root.remove(old_ms)
+    return ET.SubElement(root, "ModelStructure")
+
+
+def serialise(root: ET.Element) -> bytes:
+    """The modelDescription.xml of ``root``, indented, UTF-8 with its declaration."""
+    ET.indent(root, space="  ")
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+
+
 def patch_model_description(xml: bytes, cls: type[CraneSlave], tag: str, native: bool
                             ) -> bytes:
     """Complete pythonfmu's modelDescription.xml (see the module docstring).
@@ -82,14 +123,11 @@ def patch_model_description(xml: bytes, cls: type[CraneSlave], tag: str, native:
         ValueError: A Real variable without a unit in the class's tables, or a bad unit.
     """
     root = ET.fromstring(xml)
-    root.set("generationTool", f"cranefmu {__version__} (bundle {tag}, PythonFMU "
-                               f"{PYTHONFMU_VERSION}{', native wrapper' if native else ''})")
+    stamp(root, tag, f"PythonFMU {PYTHONFMU_VERSION}", native)
     desc = re.sub(r" \[cranefmu [^\]]*\]$", "", root.get("description") or cls.__name__)
     root.set("description", f"{desc} [cranefmu {__version__}, {tag}]")
 
-    cs = root.find("CoSimulation")
-    assert cs is not None
-    for key, value in {
+    set_capabilities(root, cls, "pythonfmu", {
         "needsExecutionTool": "false",
         "canHandleVariableCommunicationStepSize": "true",
         "canInterpolateInputs": "false",
@@ -98,11 +136,9 @@ def patch_model_description(xml: bytes, cls: type[CraneSlave], tag: str, native:
         "canGetAndSetFMUstate": "true",
         "canSerializeFMUstate": "true",
         "providesDirectionalDerivative": "false",
-    }.items():
-        cs.set(key, value)
+    })
 
-    mv = root.find("ModelVariables")
-    assert mv is not None
+    mv = child(root, "ModelVariables", cls, "pythonfmu")
     units: dict[str, Dimension] = {}
     outputs: list[int] = []
     for index, sv in enumerate(mv.findall("ScalarVariable"), start=1):
@@ -119,10 +155,7 @@ def patch_model_description(xml: bytes, cls: type[CraneSlave], tag: str, native:
 
     place_units_and_experiment(root, units, cls)
 
-    old_ms = root.find("ModelStructure")
-    if old_ms is not None:
-        root.remove(old_ms)
-    ms = ET.SubElement(root, "ModelStructure")
+    ms = new_model_structure(root)
     if outputs:
         out_el = ET.SubElement(ms, "Outputs")
         for index in outputs:
@@ -133,5 +166,4 @@ def patch_model_description(xml: bytes, cls: type[CraneSlave], tag: str, native:
             # No dependencies attribute: in initialisation mode an output may depend on
             # every parameter and input (the controller's initial command does).
             ET.SubElement(init_el, "Unknown", {"index": str(index)})
-    ET.indent(root, space="  ")
-    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+    return serialise(root)
