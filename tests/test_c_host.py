@@ -21,15 +21,24 @@ CC = shutil.which("gcc") or shutil.which("cc")
 pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler (gcc/cc) to build the C host")
 
 
-@pytest.fixture(scope="module")
-def host(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    exe = tmp_path_factory.mktemp("c_host") / "host"
-    subprocess.run([CC, "-O1", "-Wall", "-o", str(exe), str(HOST_SRC), "-ldl"], check=True,
+def compile_c(src: Path, exe: Path, *flags: str, libs: tuple[str, ...] = ("-ldl",)) -> Path:
+    """Compile the C program ``src`` into ``exe`` (``-O1 -Wall``, then ``flags``)."""
+    subprocess.run([CC, "-O1", "-Wall", *flags, "-o", str(exe), str(src), *libs], check=True,
                    capture_output=True, timeout=60)
     return exe
 
 
+@pytest.fixture(scope="module")
+def host(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return compile_c(HOST_SRC, tmp_path_factory.mktemp("c_host") / "host")
+
+
 class Fmu:
+    """An extracted FMI 2.0 FMU run by the C host (tests/test_fmi3.py's Fmu3: FMI 3.0)."""
+
+    #: Seconds one host run may take.
+    TIMEOUT = 60
+
     def __init__(self, path: Path, root: Path) -> None:
         self.dir = root / path.stem
         with zipfile.ZipFile(path) as z:
@@ -38,6 +47,9 @@ class Fmu:
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         model_id = self.md.coSimulation.modelIdentifier
         self.binary = self.dir / "binaries" / "linux64" / f"{model_id}.so"
+        # The host's resource location and instantiation token arguments.
+        self.resources = (self.dir / "resources").as_uri()
+        self.token = self.md.guid
 
     def run(self, host: Path, *commands: str, env: dict[str, str] | None = None,
             prefix: list[str] | None = None) -> subprocess.CompletedProcess[str]:
@@ -49,12 +61,9 @@ class Fmu:
         args = []
         for c in commands:
             args.extend(str(self.vr[w]) if w in self.vr else w for w in c.split())
-        res = subprocess.run(
-            [*(prefix or []), str(host), str(self.binary), (self.dir / "resources").as_uri(),
-             self.md.guid, *args],
-            env=env or {}, capture_output=True, text=True, timeout=60, check=False,
-        )
-        return res
+        return subprocess.run(
+            [*(prefix or []), str(host), str(self.binary), self.resources, self.token, *args],
+            env=env or {}, capture_output=True, text=True, timeout=self.TIMEOUT, check=False)
 
     def values(self, out: str) -> dict[str, list[float]]:
         names = {str(vr): n for n, vr in self.vr.items()}
@@ -235,9 +244,7 @@ def test_threads_reset_reload_and_two_fmus_stay_bit_identical(fmus, tmp_path) ->
     instance called from a new thread for every call, a free without terminate, reset and
     rerun, dlclose/dlopen and rerun, and a second FMU interleaved with the first: every
     run's outputs hash equal to the plain run's, bit for bit."""
-    exe = tmp_path / "keep"
-    subprocess.run([CC, "-O1", "-Wall", "-o", str(exe), str(KEEP_SRC), "-ldl", "-lpthread"],
-                   check=True, capture_output=True, timeout=60)
+    exe = compile_c(KEEP_SRC, tmp_path / "keep", libs=("-ldl", "-lpthread"))
 
     def args(f: Fmu, input_name: str | None, value: float) -> list[str]:
         outs = ",".join(str(v.valueReference) for v in f.md.modelVariables

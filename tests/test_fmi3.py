@@ -19,7 +19,7 @@ from fmpy.validation import validate_fmu
 
 from cranefmu.runtime import params as P
 from cranefmu.runtime.fmus import binding_class
-from test_c_host import Fmu, statuses
+from test_c_host import Fmu, compile_c, statuses
 
 HOST_SRC = Path(__file__).parent / "c_host" / "host3.c"
 CC = shutil.which("gcc") or shutil.which("cc")
@@ -28,31 +28,23 @@ needs_cc = pytest.mark.skipif(CC is None, reason="no C compiler (gcc/cc) to buil
 
 @pytest.fixture(scope="module")
 def host3(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    exe = tmp_path_factory.mktemp("c_host3") / "host3"
     headers = Path(fmpy.__file__).parent / "c-code"  # not the copy the wrapper is built with
-    subprocess.run([CC, "-O1", "-Wall", "-Wextra", "-Werror", f"-I{headers}", "-o", str(exe),
-                    str(HOST_SRC), "-ldl"], check=True, capture_output=True, timeout=60)
-    return exe
+    return compile_c(HOST_SRC, tmp_path_factory.mktemp("c_host3") / "host3", "-Wextra",
+                     "-Werror", f"-I{headers}")
 
 
 class Fmu3(Fmu):
     """An extracted FMI 3.0 FMU run by the C host (tests/test_c_host.py's helper, with
     FMI 3.0's binary folder, resource path and instantiation token)."""
 
+    TIMEOUT = 120
+
     def __init__(self, path: Path, root: Path) -> None:
         super().__init__(path, root)
         self.binary = (self.dir / "binaries" / "x86_64-linux"
                        / f"{self.md.coSimulation.modelIdentifier}.so")
-
-    def run(self, host: Path, *commands: str, env: dict[str, str] | None = None,
-            prefix: list[str] | None = None) -> subprocess.CompletedProcess[str]:
-        args = []
-        for c in commands:
-            args.extend(str(self.vr[w]) if w in self.vr else w for w in c.split())
-        return subprocess.run(
-            [*(prefix or []), str(host), str(self.binary), f"{self.dir / 'resources'}/",
-             self.md.instantiationToken, *args],
-            env=env or {}, capture_output=True, text=True, timeout=120, check=False)
+        self.resources = f"{self.dir / 'resources'}/"
+        self.token = self.md.instantiationToken
 
 
 @pytest.fixture(scope="module")
