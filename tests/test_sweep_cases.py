@@ -14,20 +14,9 @@ import pytest
 
 from cranefmu import sweep as sw
 from cranefmu.sweep.report import case_table
+from test_sweep import DRIVE_CHAIN
 
 REPO = Path(__file__).resolve().parents[1]
-
-CHAIN = """
-[simulation]
-step = 0.001
-stop = 0.5
-auto_connect = false
-[fmus.d1]
-path = "{drive}"
-[fmus.d1.parameters]
-T_drive = 0.05
-F_ref = 1000.0
-"""
 
 
 def test_error_budget_file_expands_its_cases() -> None:
@@ -46,7 +35,7 @@ def test_error_budget_file_expands_its_cases() -> None:
 
 
 def test_case_overrides_win_over_set(tmp_path: Path, fmu_paths) -> None:
-    (tmp_path / "chain.toml").write_text(CHAIN.format(drive=fmu_paths["Drive"].as_posix()))
+    (tmp_path / "chain.toml").write_text(DRIVE_CHAIN.format(drive=fmu_paths["Drive"].as_posix()))
     p = tmp_path / "cases.toml"
     p.write_text('[sweep]\nbase = "chain.toml"\n[set]\n"d1.F_max" = 300.0\n'
                  '[cases.low]\n[cases.high]\n"d1.F_max" = 2000.0\n')
@@ -57,7 +46,7 @@ def test_case_overrides_win_over_set(tmp_path: Path, fmu_paths) -> None:
                                                                        ("high", 2000.0)]
     out = sw.run_sweep(spec, tmp_path / "out", workers=1, progress=False)
     peaks = {r["case"]: r["metrics"]["peak_force.d1.F"] for r in out.records.values()}
-    # 0.5 s = 10 lags: the drive reaches its saturated command to 5e-5.
+    # 1 s = 20 lags: the drive reaches its saturated command to 2e-9.
     assert peaks["low"] == pytest.approx(300.0, rel=1e-3)
     assert peaks["high"] == pytest.approx(1000.0, rel=1e-3)
     rows = list(csv.DictReader(out.csv.open()))
