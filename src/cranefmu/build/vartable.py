@@ -33,6 +33,29 @@ def _initial(causality: str, variability: str, given: str | None) -> str:
     return "-"  # inputs and the independent variable have no initial
 
 
+def _header(root: ET.Element, token: str | None) -> list[str]:
+    """The table's first lines: format, GUID (FMI 3.0: instantiation token), categories."""
+    return (["cranefmu-variables 1", f"guid {token}"]
+            + [f"category {c.get('name')}" for c in root.iter("Category")])
+
+
+def _name(var: ET.Element) -> str:
+    """The variable's name, which the space-separated table must be able to hold."""
+    name = var.get("name", "")
+    if not name or any(ch.isspace() for ch in name):
+        raise ValueError(f"variable name {name!r} is empty or contains white space")
+    return name
+
+
+def _record(var: ET.Element, name: str, kind: str) -> str:
+    """The ``var`` line of a variable element of type letter ``kind``."""
+    causality = var.get("causality", _DEFAULT_CAUSALITY)
+    variability = var.get("variability", _DEFAULT_VARIABILITY)
+    initial = _initial(causality, variability, var.get("initial"))
+    return (f"var {var.get('valueReference')} {kind} {causality} {variability} "
+            f"{initial} {name}")
+
+
 def variable_table(model_description: bytes) -> str:
     """The table (see the module docstring) of a modelDescription.xml.
 
@@ -41,20 +64,13 @@ def variable_table(model_description: bytes) -> str:
             a variable without a type element.
     """
     root = ET.fromstring(model_description)
-    lines = ["cranefmu-variables 1", f"guid {root.get('guid')}"]
-    lines += [f"category {c.get('name')}" for c in root.iter("Category")]
+    lines = _header(root, root.get("guid"))
     for sv in root.iter("ScalarVariable"):
-        name = sv.get("name", "")
-        if not name or any(ch.isspace() for ch in name):
-            raise ValueError(f"variable name {name!r} is empty or contains white space")
+        name = _name(sv)
         kind = next((_TYPES[e.tag] for e in sv if e.tag in _TYPES), None)
         if kind is None:
             raise ValueError(f"variable {name!r} has no Real/Integer/Boolean/String element")
-        causality = sv.get("causality", _DEFAULT_CAUSALITY)
-        variability = sv.get("variability", _DEFAULT_VARIABILITY)
-        initial = _initial(causality, variability, sv.get("initial"))
-        lines.append(f"var {sv.get('valueReference')} {kind} {causality} {variability} "
-                     f"{initial} {name}")
+        lines.append(_record(sv, name, kind))
     return "\n".join(lines) + "\n"
 
 
@@ -73,19 +89,12 @@ def variable_table3(model_description: bytes) -> str:
             for (Float32, Int8 ... Binary, Clock).
     """
     root = ET.fromstring(model_description)
-    lines = ["cranefmu-variables 1", f"guid {root.get('instantiationToken')}"]
-    lines += [f"category {c.get('name')}" for c in root.iter("Category")]
+    lines = _header(root, root.get("instantiationToken"))
     mv = root.find("ModelVariables")
     for var in [] if mv is None else list(mv):
-        name = var.get("name", "")
-        if not name or any(ch.isspace() for ch in name):
-            raise ValueError(f"variable name {name!r} is empty or contains white space")
+        name = _name(var)
         if var.tag not in _TYPES3:
             raise ValueError(f"variable {name!r} is a {var.tag}; the wrapper checks "
                              f"{', '.join(_TYPES3)} only")
-        causality = var.get("causality", _DEFAULT_CAUSALITY)
-        variability = var.get("variability", _DEFAULT_VARIABILITY)
-        initial = _initial(causality, variability, var.get("initial"))
-        lines.append(f"var {var.get('valueReference')} {_TYPES3[var.tag]} {causality} "
-                     f"{variability} {initial} {name}")
+        lines.append(_record(var, name, _TYPES3[var.tag]))
     return "\n".join(lines) + "\n"
