@@ -57,9 +57,9 @@ from pathlib import Path
 DIRECTIVES: dict[str, object] = {"language_level": 3, "binding": True,
                                  "annotation_typing": True}
 #: Extra C compiler flags (see "Floating point" in the module docstring). -O1, not -O2: gcc
-#: takes half the time on Cython's large C files (4 against 8 s for plant.py) and the
-#: float arithmetic of the annotated locals is register-allocated either way; -s: no
-#: symbol tables in the FMU.
+#: takes about half the time on Cython's large C files (2.8 against 4.7 s CPU for
+#: plant_dynamics.py, 2.9 against 5.3 s for plant.py) and the float arithmetic of the
+#: annotated locals is register-allocated either way; -s: no symbol tables in the FMU.
 CFLAGS = ("-O1", "-s", "-fPIC", "-shared", "-fwrapv", "-fno-strict-aliasing",
           "-ffp-contract=off", "-fno-fast-math")
 
