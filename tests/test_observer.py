@@ -93,3 +93,23 @@ def test_load_mass_estimate_corrects_for_acceleration_and_clamps() -> None:
     assert est.m_hat == 5100.0
     est.reset(1.0, (0.0, 0.0, 0.0))
     assert est.m_hat == 100.0
+
+
+def test_an_estimated_mass_is_held_over_the_step() -> None:
+    # A load at constant speed with no force on it, its mass estimated with a ripple at a
+    # 4 Hz rope bounce (±5 kg on 2.1 t, as the rope force gives it): m v̇ = 0, so the
+    # estimate must stay at 0. Differencing the momentum m̂ v instead reads ṁ̂ v as a force,
+    # 5 kg · 25 rad/s · 0.5 m/s ≈ 63 N in amplitude.
+    h, v, w = 0.004, 0.5, 2.0 * math.pi * 4.0
+    held, momentum = DisturbanceObserver(40.0, 1e4), DisturbanceObserver(40.0, 1e4)
+    worst_held = worst_momentum = 0.0
+    for k in range(1000):
+        m = 2100.0 + 5.0 * math.sin(w * k * h)
+        held.update(h, v, 0.0, m)
+        momentum.update(h, m * v, 0.0)
+        if k > 250:
+            worst_held = max(worst_held, abs(held.d_hat))
+            worst_momentum = max(worst_momentum, abs(momentum.d_hat))
+    assert worst_held < 1e-9
+    # The observer (40 1/s) passes |40/(40 + j 25)| = 0.85 of the 63 N ripple.
+    assert 40.0 < worst_momentum < 70.0

@@ -261,9 +261,9 @@ class CraneController:
                 self.notch.reset()
             if self.notch2 is not None:
                 self.notch2.reset()
-            (plx, ply), self._rope_load = self._load_terms(inputs)
-            self.obs_lx.reset(plx)
-            self.obs_ly.reset(ply)
+            (vlx, vly), self._rope_load = self._load_terms(inputs)
+            self.obs_lx.reset(vlx)
+            self.obs_ly.reset(vly)
             self.load_filter = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
         self._since = 0.0
         self.hoist.v_int = 0.0
@@ -397,8 +397,8 @@ class CraneController:
 
     def _load_terms(self, m: Mapping[str, float], dt: float = 0.0
                     ) -> tuple[tuple[float, float], tuple[float, float]]:
-        """Horizontal load momentum ``m̂_l v_l`` (x, y) in kg·m/s from the measurements
-        (interface angle definitions) and the rope force on the load ``−T e`` (x, y) in N.
+        """Horizontal load velocity ``v_l`` (x, y) in m/s from the measurements (interface
+        angle definitions) and the rope force on the load ``−T e`` (x, y) in N.
 
         With ``model_angle_sensor_lag`` = T_a > 0 the rope angles and rates arrive through
         the lag ``T_a ẏ = u − y``; the trolley velocities and the rope force, which do not,
@@ -421,8 +421,7 @@ class CraneController:
             v_xk, v_y, F = self._lag_obs[0]
         v_lx = v_xk + lnd * sx * cy + ln * (cx * cy * wx - sx * sy * wy)
         v_ly = v_y + lnd * sy + ln * cy * wy
-        m_l = self.mass.m_hat
-        return (m_l * v_lx, m_l * v_ly), (-F * sx * cy, -F * sy)
+        return (v_lx, v_ly), (-F * sx * cy, -F * sy)
 
     def _update_observers(self, dt: float, m: Mapping[str, float],
                           rope: tuple[float, float, float],
@@ -435,10 +434,11 @@ class CraneController:
             last = {**last, **{k: past[k] for k in ("F_y", "F_r", "F_l", "ffc_y", "ffc_r",
                                                     "ffc_l")}}
         if self.load_obs:
-            (plx, ply), rope_load = self._load_terms(m, dt)
+            (vlx, vly), rope_load = self._load_terms(m, dt)
             rx0, ry0 = self._rope_load
-            self.obs_lx.update(dt, plx, 0.5 * (rx0 + rope_load[0]))
-            self.obs_ly.update(dt, ply, 0.5 * (ry0 + rope_load[1]))
+            m_l = self.mass.m_hat
+            self.obs_lx.update(dt, vlx, 0.5 * (rx0 + rope_load[0]), m_l)
+            self.obs_ly.update(dt, vly, 0.5 * (ry0 + rope_load[1]), m_l)
             self._rope_load = rope_load
             if self.notch is not None:
                 # Bounce k = EA/l against the load: ω_b = sqrt(EA/(l m̂_l)), kept below

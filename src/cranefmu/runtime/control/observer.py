@@ -59,13 +59,20 @@ class DisturbanceObserver:
         self.p_prev = float(p)
         self.d_hat = max(-self.d_max, min(self.d_max, float(d_hat)))
 
-    def update(self, h: float, p: float, u: float) -> float:
+    def update(self, h: float, p: float, u: float, m: float = 1.0) -> float:
         """One sample: momentum ``p`` measured at the end of a step of ``h`` s over which the
-        known generalised force ``u`` (N or N·m, mean over the step) acted; return d̂."""
+        known generalised force ``u`` (N or N·m, mean over the step) acted; return d̂.
+
+        With ``m`` ≠ 1, ``p`` is the velocity (m/s) of a body whose mass ``m`` (kg) is an
+        estimate: ``d_meas = u − m (v_k+1 − v_k)/h`` uses this sample's ``m`` at both ends
+        of the step, because the mass is a parameter of ``m v̇ = u − d``, not a state.
+        Differencing ``m_k+1 v_k+1 − m_k v_k`` would read the estimate's own change,
+        ``ṁ v``, as a force (the rope's bounce ripples a mass estimated from the rope
+        force, and at the load's speed that ripple is a force of tens of N)."""
         if self.p_prev is None:
             self.p_prev = float(p)
             return self.d_hat
-        d_meas = u - (p - self.p_prev) / h
+        d_meas = u - m * (p - self.p_prev) / h
         alpha = 1.0 - math.exp(-self.pole * h)
         d = self.d_hat + alpha * (d_meas - self.d_hat)
         self.d_hat = max(-self.d_max, min(self.d_max, d))
