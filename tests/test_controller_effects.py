@@ -122,8 +122,8 @@ def test_drive_model_delivers_the_lagged_force() -> None:
 
 ALL = {"measurement_delay": 0.007, "observer_pole_load": 5.0, "model_rope_EA": 4.6e6,
        "model_T_drive": 0.02, "model_T_dead": 0.005, "Ts": 0.002,
-       "model_angle_sensor_lag": 0.005, "load_force_notch_zeta": 0.5,
-       "load_force_notch_spread": 1.25, "axis_observer_coulomb": 1.0, "skew_observer_coulomb": 1.0}
+       "model_angle_sensor_lag": 0.005, "axis_observer_coulomb": 1.0,
+       "skew_observer_coulomb": 1.0}
 
 
 def test_state_roundtrip_with_every_extension_on() -> None:
@@ -156,8 +156,7 @@ def test_state_roundtrip_with_every_extension_on() -> None:
     ({"observer_pole_load": -2.0}, ["observer_pole_load", "[0, 1000] 1/s"]),
     ({"model_T_dead": 2.0}, ["model_T_dead", "[0, 1] s"]),
     ({"model_angle_sensor_lag": -0.001}, ["model_angle_sensor_lag", "[0, 1] s"]),
-    ({"load_force_notch_zeta": 3.0}, ["load_force_notch_zeta", "[0, 2]"]),
-    ({"load_force_notch_spread": 0.8}, ["load_force_notch_spread", "0.8", "[1, 3]"]),
+    ({"load_force_filter_pole": 0.0}, ["load_force_filter_pole", "[0.1, 1000] 1/s"]),
 ])
 def test_bad_values_refused(kw: dict, words: list[str]) -> None:
     with pytest.raises(ParameterError) as exc:

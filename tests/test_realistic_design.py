@@ -1,6 +1,6 @@
 """The controller design of ``sim_configs/realistic_xyz.toml`` against independent
 expectations: the building blocks (the angle-sensor lag seen by the load-force observer,
-the notch at the rope bounce, the friction observers' Coulomb form), the linear delay
+the friction observers' Coulomb form), the linear delay
 margin of the bridge's skew loop, and (slow) the scenario in closed loop through the FMUs.
 """
 
@@ -9,13 +9,12 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from cranefmu.analysis.metrics import compute_metrics
 from cranefmu.cosim.config import load_config, read_toml
 from cranefmu.cosim.master import simulate_system
-from cranefmu.runtime.control.observer import CoulombForm, DisturbanceObserver, Notch
+from cranefmu.runtime.control.observer import CoulombForm, DisturbanceObserver
 from cranefmu.runtime.sensors import first_order_lag
 
 REPO = Path(__file__).resolve().parents[1]
@@ -34,39 +33,6 @@ def test_first_order_lag_is_exact_for_a_linear_input() -> None:
     # and the analytic ramp response of T y' = u − y: y = u − r T + (y0 − u0 + r T) e^(−t/T)
     r = (u1 - u0) / h
     assert one == pytest.approx(u1 - r * T + (y0 - u0 + r * T) * math.exp(-h / T), rel=1e-14)
-
-
-def _notch_gain(omega_n: float, omega: float, h: float = 0.004) -> tuple[float, float]:
-    """Steady-state gain and delay (s) of :class:`Notch` (ζ 0.5) for a sine at ``omega``."""
-    n = Notch(0.5, 1)
-    t = np.arange(0.0, 60.0, h)
-    y = np.array([n.update(h, omega_n, [math.sin(omega * tk)])[0] for tk in t])
-    # Projection on sin and cos over whole periods after the transient.
-    periods = math.floor(20.0 * omega / (2.0 * math.pi))
-    late = (t >= 40.0) & (t < 40.0 + periods * 2.0 * math.pi / omega)
-    s, c = np.sin(omega * t[late]), np.cos(omega * t[late])
-    a, b = (2.0 * float(np.dot(y[late], v)) / late.sum() for v in (s, c))
-    return math.hypot(a, b), -math.atan2(b, a) / omega
-
-
-def test_notch_removes_the_bounce_and_passes_the_gusts() -> None:
-    w_b = math.sqrt(4.6e6 / (3.5 * 2100.0))  # the modelled bounce at 3.5 m, 25 rad/s
-    amp, _ = _notch_gain(w_b, w_b)
-    assert amp < 0.01
-    # A slow gust component: unity gain, delayed by about 2 ζ/ω_b (40 ms).
-    amp, delay = _notch_gain(w_b, 1.0)
-    assert amp == pytest.approx(1.0, abs=0.01)
-    assert delay == pytest.approx(1.0 / w_b, rel=0.1)
-
-
-def test_notch_state_roundtrip() -> None:
-    a, b = Notch(0.5, 2), Notch(0.5, 2)
-    for k in range(10):
-        a.update(0.004, 25.0, [math.sin(k), 2.0 * k])
-    b.set_state(a.get_state())
-    for k in range(10, 20):
-        assert a.update(0.004, 25.0, [math.sin(k), 2.0 * k]) == b.update(
-            0.004, 25.0, [math.sin(k), 2.0 * k])
 
 
 def test_coulomb_form_flips_with_the_direction_and_holds_at_rest() -> None:
@@ -110,7 +76,7 @@ def test_skew_loop_delay_margin_of_the_config_gains() -> None:
     # Loop delay: latency + drive dead time + half a 4 ms sample; the drives' lag.
     nominal = skew_phase_margin(K_p, K_d, 0.010 + 0.005 + 0.002, 0.020)
     corner = skew_phase_margin(K_p, K_d, 0.020 + 0.005 + 0.002, 0.040)
-    assert nominal > 35.0 and corner > 20.0  # 42 and 26 deg
+    assert nominal > 40.0 and corner > 25.0  # 47 and 28 deg
     # The former gains 3e6/4.5e5 had half of that margin at the corner, 6e6/3e5 none.
     assert skew_phase_margin(3.0e6, 4.5e5, 0.027, 0.040) < 15.0
     assert skew_phase_margin(6.0e6, 3.0e5, 0.027, 0.040) < 0.0
@@ -120,10 +86,8 @@ def test_skew_loop_delay_margin_of_the_config_gains() -> None:
 def test_realistic_xyz_through_the_fmus(fmu_dir: Path) -> None:
     sc = load_config(REALISTIC, fmu_dir=fmu_dir)
     m = compute_metrics(simulate_system(sc.system), sc)
-    # Met: max 3-D error and skew (measured 1.87 mm, 2.28 mm).
-    assert m["max_error_3d"] <= sc.metrics.limits["max_error_3d"]
-    assert m["max_skew"] <= sc.metrics.limits["max_skew"]
-    # Close to, but above, the 1 mm / 0.1 deg targets (measured 1.27 mm, 0.125 deg; the
-    # former design: 4.49 mm, 0.23 deg); README, "Real-crane effects".
-    assert m["steady_state_error"] <= 1.5e-3
-    assert m["residual_sway_rel_deg"] <= 0.15
+    # All four targets of the config (measured 1.02 mm, 0.63 mm, 0.092 deg, 2.5 mm; the
+    # former design with a notch and a 10 1/s load-force observer: 1.87 mm, 1.27 mm,
+    # 0.125 deg, 2.3 mm); README, "Real-crane effects".
+    for name in ("max_error_3d", "steady_state_error", "residual_sway_rel_deg", "max_skew"):
+        assert m[name] <= sc.metrics.limits[name], name

@@ -34,19 +34,19 @@ Real-crane extensions (each off by default):
   the same delayed interval; the control law (steps 3–7) runs on the state predicted over
   τ with the design model and the commands sent since.
 * Force on the load (``observer_pole_load`` > 0): a reduced-order observer on the load's
-  horizontal momentum ``p_l = m̂_l v_l`` (``v_l`` from the measured trolley velocity, rope
-  length, angles and rates), ``ṗ_l = −T e_h + F_e`` with the measured rope force ``T``
-  (:class:`.observer.DisturbanceObserver`, d = −F_e). The estimate F̂_e enters the flat
-  output as an acceleration offset, ``ẍ_l,d → ẍ_l,d − F̂_e,x/m̂_l`` (likewise y): the state
-  transformation then tilts the desired rope so that its horizontal pull balances F̂_e,
-  and the inverse dynamics ``m_l ẍ_l,d`` lose the part the force supplies. A constant
-  force on the load then leaves no steady-state error.
+  horizontal momentum, ``m̂_l v̇_l = −T e_h + F_e`` (``v_l`` from the measured trolley
+  velocity, rope length, angles and rates, ``T`` the measured rope force;
+  :class:`.observer.DisturbanceObserver`, d = −F_e). The mass estimate is held over each
+  step: it ripples with the rope's bounce, and differencing ``m̂_l v_l`` would read that
+  ripple times the load's speed as a force (fed back, a loop at the bounce). The
+  estimate F̂_e enters the flat output as an acceleration offset,
+  ``ẍ_l,d → ẍ_l,d − F̂_e,x/m̂_l`` (likewise y): the state transformation then tilts
+  the desired rope so that its horizontal pull balances F̂_e, and the inverse dynamics
+  ``m_l ẍ_l,d`` lose the part the force supplies. A constant force on the load then
+  leaves no steady-state error.
   Its measurements are made consistent with a lagging angle sensor
-  (``model_angle_sensor_lag``), a notch at the modelled bounce keeps the rope's bounce out
-  of the estimate (``load_force_notch_zeta``; two notches, a band-stop, with
-  ``load_force_notch_spread`` for a rope stiffness known only roughly), and the friction
-  feedforward runs at the planned speed without the lean against F̂ (whose rate would
-  flip it at rest).
+  (``model_angle_sensor_lag``), and the friction feedforward runs at the planned speed
+  without the lean against F̂ (whose rate would flip it at rest).
 * Coulomb form of the friction observers (``axis_observer_coulomb``,
   ``skew_observer_coulomb``, :class:`.observer.CoulombForm`): the estimate flips with
   the direction of motion, as the friction it stands for does.
@@ -103,7 +103,7 @@ from .feedforward import (
     yaw_torque_feedforward,
 )
 from .hoist import HoistController
-from .observer import CoulombForm, DisturbanceObserver, LoadMassEstimator, Notch
+from .observer import CoulombForm, DisturbanceObserver, LoadMassEstimator
 from .pbc import AxisModel, PbcLaw, check_design_conditions, design_conditions_hold
 from .prediction import CommandHistory, predict
 from .scheduling import CONTROL_DESIGN_PARAMS, GainSchedule
@@ -201,15 +201,6 @@ class CraneController:
         #: Lag of the load observer's unlagged signals (v_xk, v_y, F_rope): outputs and the
         #: inputs at the last sample (m/s, m/s, N); empty until the first sample.
         self._lag_obs: list[list[float]] = []
-        #: Notch at the modelled rope bounce on the load-force estimate (None: off).
-        self.notch = (Notch(p["load_force_notch_zeta"], 2)
-                      if p["load_force_notch_zeta"] > 0.0 and self.rope_EA > 0.0 else None)
-        #: Second notch of a band-stop (``load_force_notch_spread`` > 1; None: off).
-        self.notch2 = (Notch(p["load_force_notch_zeta"], 2)
-                       if self.notch is not None and p["load_force_notch_spread"] > 1.0
-                       else None)
-        #: The load-force estimate after the notch (x, y) [N].
-        self._F_load = (0.0, 0.0)
         #: Trolley speed (x, y) of the desired state's lean against F̂ [m/s].
         self._lean_rate = (0.0, 0.0)
         #: Tension the rope stretch is computed from (desired tension of the last sample) [N].
@@ -256,11 +247,6 @@ class CraneController:
             c.c = 0.0
         if self.load_obs:
             self._lag_obs = []
-            self._F_load = (0.0, 0.0)
-            if self.notch is not None:
-                self.notch.reset()
-            if self.notch2 is not None:
-                self.notch2.reset()
             (vlx, vly), self._rope_load = self._load_terms(inputs)
             self.obs_lx.reset(vlx)
             self.obs_ly.reset(vly)
@@ -308,8 +294,6 @@ class CraneController:
         """Estimated horizontal force on the load (x, y) in N (0 without its observer)."""
         if not self.load_obs:
             return 0.0, 0.0
-        if self.notch is not None:
-            return self._F_load
         return -self.obs_lx.d_hat, -self.obs_ly.d_hat
 
     def get_state(self) -> dict[str, Any]:
@@ -323,9 +307,7 @@ class CraneController:
                 "rope_load": list(self._rope_load), "history": self.history.get_state(),
                 "load_filter": [list(f) for f in self.load_filter],
                 "T_rope": self._T_rope, "dt_last": self._dt_last,
-                "lag_obs": [list(v) for v in self._lag_obs], "F_load": list(self._F_load),
-                "notch": None if self.notch is None else self.notch.get_state(),
-                "notch2": None if self.notch2 is None else self.notch2.get_state(),
+                "lag_obs": [list(v) for v in self._lag_obs],
                 "drives": {k: d.get_state() for k, d in self.drives.items()}}
 
     def set_state(self, state: Mapping[str, Any]) -> None:
@@ -349,12 +331,6 @@ class CraneController:
         self._T_rope = float(state["T_rope"])
         self._dt_last = float(state["dt_last"])
         self._lag_obs = [[float(x) for x in v] for v in state["lag_obs"]]
-        fx, fy = state["F_load"]
-        self._F_load = (float(fx), float(fy))
-        if self.notch is not None:
-            self.notch.set_state(state["notch"])
-        if self.notch2 is not None:
-            self.notch2.set_state(state["notch2"])
         for k, d in self.drives.items():
             d.set_state(state["drives"][k])
 
@@ -440,18 +416,6 @@ class CraneController:
             self.obs_lx.update(dt, vlx, 0.5 * (rx0 + rope_load[0]), m_l)
             self.obs_ly.update(dt, vly, 0.5 * (ry0 + rope_load[1]), m_l)
             self._rope_load = rope_load
-            if self.notch is not None:
-                # Bounce k = EA/l against the load: ω_b = sqrt(EA/(l m̂_l)), kept below
-                # Nyquist. A band-stop: notches at ω_b r and ω_b/r, for a stiffness known
-                # within a factor r² either way.
-                w_b = math.sqrt(self.rope_EA / (m["l_rope"] * self.mass.m_hat))
-                F_n = [-self.obs_lx.d_hat, -self.obs_ly.d_hat]
-                if self.notch2 is not None:
-                    r = self.p["load_force_notch_spread"]
-                    F_n = self.notch2.update(dt, min(w_b * r, 2.5 / dt), F_n)
-                    w_b /= r
-                fx, fy = self.notch.update(dt, min(w_b, 2.5 / dt), F_n)
-                self._F_load = (fx, fy)
             w = self.p["load_force_filter_pole"]
             for f, F_hat in zip(self.load_filter, self.load_force_hat(), strict=True):
                 # Critically damped f̈ = w² (F̂ − f) − 2 w ḟ, symplectic Euler (w dt << 1).

@@ -91,14 +91,6 @@ _LOOP_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("load_force_filter_pole", 20.0, "1/s",
               "double pole of the filter that gives the estimated load force its rate and "
               "acceleration (for the state transformation)", 0.1, 1e3),
-    ParamSpec("load_force_notch_zeta", 0.0, "1",
-              "damping of a notch on the load-force estimate at the modelled rope bounce "
-              "sqrt(model_rope_EA/(l m_load)) (needs model_rope_EA > 0); 0 = no notch",
-              0.0, 2.0),
-    ParamSpec("load_force_notch_spread", 1.0, "1",
-              "with the notch on the load-force estimate: > 1 = two notches, at the modelled "
-              "bounce divided and multiplied by this factor (a band-stop over an uncertain "
-              "rope stiffness); 1 = one notch at the modelled bounce", 1.0, 3.0),
     ParamSpec("model_T_drive", 0.0, "s",
               "controller model: time constant of the force drives (first-order lag); the "
               "observers and the latency prediction use the force the modelled drive "

@@ -135,58 +135,6 @@ class LoadMassEstimator:
         self.m_hat = float(state["m_hat"])
 
 
-class Notch:
-    """Second-order notch ``N(s) = (s² + ω²)/(s² + 2 ζ ω s + ω²)`` on one or more signals,
-    discretised by the bilinear transform prewarped at ω (exact zero at ω at any sample
-    time), direct form I, with ω allowed to change from sample to sample.
-
-    It removes the rope's bounce from the load-force estimate: the rigid-pendulum momentum
-    the observer uses does not carry the bounce's acceleration, so the estimate reads the
-    bounce (times the rope's inclination) as a force on the load; fed back through the
-    drives, that closes a loop at the bounce frequency. Unity gain at 0 and ∞; at low
-    frequency its phase lag is ``2 ζ ω_s/ω`` rad at ω_s (a delay of ``2 ζ/ω`` s).
-
-    Args:
-        zeta: damping ζ of the notch's poles (> 0; the −3 dB width is ``2 ζ ω``).
-        n: number of signals filtered in parallel.
-    """
-
-    def __init__(self, zeta: float, n: int) -> None:
-        self.zeta = float(zeta)
-        #: Per signal the last two inputs and outputs ``[x1, x2, y1, y2]``; empty = reset.
-        self.hist: list[list[float]] = [[] for _ in range(n)]
-
-    def reset(self) -> None:
-        """Forget the past: the next sample starts the filter in its steady state."""
-        self.hist = [[] for _ in self.hist]
-
-    def update(self, h: float, omega: float, x: list[float]) -> list[float]:
-        """Filter one sample ``x`` (one value per signal) taken ``h`` s after the last one,
-        with the notch at ``omega`` rad/s (``omega h < π``); return the outputs."""
-        K = omega / math.tan(0.5 * omega * h)
-        w2, K2, zw = omega * omega, K * K, 2.0 * self.zeta * omega * K
-        D = K2 + zw + w2
-        b0, b1 = (K2 + w2) / D, 2.0 * (w2 - K2) / D
-        a2 = (K2 - zw + w2) / D
-        out = []
-        for i, xi in enumerate(x):
-            s = self.hist[i]
-            if not s:
-                s = [xi, xi, xi, xi]
-            y = b0 * (xi + s[1]) + b1 * (s[0] - s[2]) - a2 * s[3]
-            self.hist[i] = [xi, s[0], y, s[2]]
-            out.append(y)
-        return out
-
-    def get_state(self) -> list[list[float]]:
-        """JSON-able hidden state."""
-        return [list(s) for s in self.hist]
-
-    def set_state(self, state: list[list[float]]) -> None:
-        """Restore :meth:`get_state`."""
-        self.hist = [[float(v) for v in s] for s in state]
-
-
 class CoulombForm:
     """A disturbance estimate kept as a Coulomb coefficient ``c`` times the smoothed sign
     ``tanh(v/v_s)`` of the drive's speed, ``d̂ = c tanh(v/v_s)``.
