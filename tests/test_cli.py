@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from cranefmu.cli import main
+from cranefmu.cli.run import summary_table
 from cranefmu.cosim.results import Results
 from fmus_for_tests import build_test_fmu
 
@@ -235,3 +236,11 @@ def test_run_accepts_an_ssp_archive_with_overrides(fmu_dir, tmp_path) -> None:
     assert r.time[-1] == pytest.approx(0.004)
     np.testing.assert_array_equal(r["d.F"][1:], 7.0)
     assert main(["run", str(ssp), "--set", "e.F_ref=1.0"]) == 2
+
+
+def test_summary_shows_both_residual_sways_with_their_limits() -> None:
+    text = summary_table({"residual_sway_deg": 0.2, "residual_sway_rel_deg": 0.05},
+                         {"residual_sway_deg": 0.1, "residual_sway_rel_deg": 0.1})
+    rows = {line.split("  ")[0].strip(): line.split() for line in text.splitlines()[1:]}
+    assert rows["residual sway"][-3:] == ["<=", "0.1", "FAILED"]
+    assert rows["residual sway about the desired rope"][-4:] == ["deg", "<=", "0.1", "ok"]

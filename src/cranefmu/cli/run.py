@@ -27,6 +27,7 @@ _SUMMARY = (("max_error_3d", "max 3-D load error", 1e3, "mm"),
             ("rms_error_3d", "RMS 3-D load error", 1e3, "mm"),
             ("steady_state_error", "steady-state error", 1e3, "mm"),
             ("residual_sway_deg", "residual sway", 1.0, "deg"),
+            ("residual_sway_rel_deg", "residual sway about the desired rope", 1.0, "deg"),
             ("max_skew", "max bridge skew", 1e3, "mm"),
             ("wall_time_s", "wall time", 1.0, "s"),
             ("real_time_factor", "real-time factor", 1.0, ""))
