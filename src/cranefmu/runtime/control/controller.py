@@ -34,27 +34,26 @@ Real-crane extensions (each off by default):
   the same delayed interval; the control law (steps 3–7) runs on the state predicted over
   τ with the design model and the commands sent since.
 * Force on the load (``observer_pole_load`` > 0): a reduced-order observer on the load's
-  horizontal momentum ``p_l = m̂_l v_l`` (``v_l`` from the measured trolley velocity, rope
-  length, angles and rates), ``ṗ_l = −T e_h + F_e`` with the measured rope force ``T``
-  (:class:`.observer.DisturbanceObserver`, d = −F_e). The estimate F̂_e enters the flat
-  output as an acceleration offset, ``ẍ_l,d → ẍ_l,d − F̂_e,x/m̂_l`` (likewise y): the state
-  transformation then tilts the desired rope so that its horizontal pull balances F̂_e,
-  and the inverse dynamics ``m_l ẍ_l,d`` lose the part the force supplies. A constant
-  force on the load then leaves no steady-state error.
+  horizontal momentum, ``m̂_l v̇_l = −T e_h + F_e`` (``v_l`` from the measured trolley
+  velocity, rope length, angles and rates, ``T`` the measured rope force;
+  :class:`.observer.DisturbanceObserver`, d = −F_e). The mass estimate is held over each
+  step: it ripples with the rope's bounce, and differencing ``m̂_l v_l`` would read that
+  ripple times the load's speed as a force (fed back, a loop at the bounce). The
+  estimate F̂_e enters the flat output as an acceleration offset,
+  ``ẍ_l,d → ẍ_l,d − F̂_e,x/m̂_l`` (likewise y): the state transformation then tilts
+  the desired rope so that its horizontal pull balances F̂_e, and the inverse dynamics
+  ``m_l ẍ_l,d`` lose the part the force supplies. A constant force on the load then
+  leaves no steady-state error.
   Its measurements are made consistent with a lagging angle sensor
-  (``model_angle_sensor_lag``), a notch at the modelled bounce keeps the rope's bounce out
-  of the estimate (``load_force_notch_zeta``; two notches, a band-stop, with
-  ``load_force_notch_spread`` for a rope stiffness known only roughly), and the friction
-  feedforward runs at the planned speed without the lean against F̂ (whose rate would
-  flip it at rest).
+  (``model_angle_sensor_lag``), and the friction feedforward runs at the planned speed
+  without the lean against F̂ (whose rate would flip it at rest).
 * Coulomb form of the friction observers (``axis_observer_coulomb``,
   ``skew_observer_coulomb``, :class:`.observer.CoulombForm`): the estimate flips with
   the direction of motion, as the friction it stands for does.
 * Elastic rope (``model_rope_EA`` > 0): the load distance is taken as
   ``l_rope (1 + F_rope/EA)`` (static stretch), so the hoist lowers the load to the
   desired height and not the unstretched rope. With ``rope_EA_adapt`` the EA of the
-  stretch and of the bounce notch is estimated from the bounce in the measured rope force
-  (:mod:`.rope`).
+  stretch is estimated from the bounce in the measured rope force (:mod:`.rope`).
 
 Bridge synchronisation (skew ≤ 5 mm with unequal drive friction and an eccentric trolley).
 The paper's sync PD alone leaves a static skew ``x_d = l_br² Δ/(2 K_p)`` for a constant
@@ -105,7 +104,7 @@ from .feedforward import (
     yaw_torque_feedforward,
 )
 from .hoist import HoistController
-from .observer import CoulombForm, DisturbanceObserver, LoadMassEstimator, Notch
+from .observer import CoulombForm, DisturbanceObserver, LoadMassEstimator
 from .pbc import AxisModel, PbcLaw, check_design_conditions, design_conditions_hold
 from .prediction import CommandHistory, predict
 from .rope import rope_estimator
@@ -199,22 +198,13 @@ class CraneController:
         self._rope_load = (0.0, 0.0)
         #: Filtered load force (x, y), each [F, dF/dt, d²F/dt²] (N, N/s, N/s²).
         self.load_filter = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
-        #: EA of the stretch model and the bounce notch [N]: model_rope_EA or its estimate.
+        #: EA of the stretch model [N]: model_rope_EA or its online estimate.
         self.rope_EA = p["model_rope_EA"]
         self.rope_est = rope_estimator(p)
         self.T_angle = p["model_angle_sensor_lag"]
         #: Lag of the load observer's unlagged signals (v_xk, v_y, F_rope): outputs and the
         #: inputs at the last sample (m/s, m/s, N); empty until the first sample.
         self._lag_obs: list[list[float]] = []
-        #: Notch at the modelled rope bounce on the load-force estimate (None: off).
-        self.notch = (Notch(p["load_force_notch_zeta"], 2)
-                      if p["load_force_notch_zeta"] > 0.0 and self.rope_EA > 0.0 else None)
-        #: Second notch of a band-stop (``load_force_notch_spread`` > 1; None: off).
-        self.notch2 = (Notch(p["load_force_notch_zeta"], 2)
-                       if self.notch is not None and p["load_force_notch_spread"] > 1.0
-                       else None)
-        #: The load-force estimate after the notch (x, y) [N].
-        self._F_load = (0.0, 0.0)
         #: Trolley speed (x, y) of the desired state's lean against F̂ [m/s].
         self._lean_rate = (0.0, 0.0)
         #: Tension the rope stretch is computed from (desired tension of the last sample) [N].
@@ -261,14 +251,9 @@ class CraneController:
             c.c = 0.0
         if self.load_obs:
             self._lag_obs = []
-            self._F_load = (0.0, 0.0)
-            if self.notch is not None:
-                self.notch.reset()
-            if self.notch2 is not None:
-                self.notch2.reset()
-            (plx, ply), self._rope_load = self._load_terms(inputs)
-            self.obs_lx.reset(plx)
-            self.obs_ly.reset(ply)
+            (vlx, vly), self._rope_load = self._load_terms(inputs)
+            self.obs_lx.reset(vlx)
+            self.obs_ly.reset(vly)
             self.load_filter = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
         self._since = 0.0
         self.hoist.v_int = 0.0
@@ -313,8 +298,6 @@ class CraneController:
         """Estimated horizontal force on the load (x, y) in N (0 without its observer)."""
         if not self.load_obs:
             return 0.0, 0.0
-        if self.notch is not None:
-            return self._F_load
         return -self.obs_lx.d_hat, -self.obs_ly.d_hat
 
     def get_state(self) -> dict[str, Any]:
@@ -328,9 +311,7 @@ class CraneController:
                 "rope_load": list(self._rope_load), "history": self.history.get_state(),
                 "load_filter": [list(f) for f in self.load_filter],
                 "T_rope": self._T_rope, "dt_last": self._dt_last,
-                "lag_obs": [list(v) for v in self._lag_obs], "F_load": list(self._F_load),
-                "notch": None if self.notch is None else self.notch.get_state(),
-                "notch2": None if self.notch2 is None else self.notch2.get_state(),
+                "lag_obs": [list(v) for v in self._lag_obs],
                 "drives": {k: d.get_state() for k, d in self.drives.items()},
                 "rope_est": None if self.rope_est is None else self.rope_est.get_state()}
 
@@ -355,12 +336,6 @@ class CraneController:
         self._T_rope = float(state["T_rope"])
         self._dt_last = float(state["dt_last"])
         self._lag_obs = [[float(x) for x in v] for v in state["lag_obs"]]
-        fx, fy = state["F_load"]
-        self._F_load = (float(fx), float(fy))
-        if self.notch is not None:
-            self.notch.set_state(state["notch"])
-        if self.notch2 is not None:
-            self.notch2.set_state(state["notch2"])
         for k, d in self.drives.items():
             d.set_state(state["drives"][k])
         if self.rope_est is not None:
@@ -415,8 +390,8 @@ class CraneController:
 
     def _load_terms(self, m: Mapping[str, float], dt: float = 0.0
                     ) -> tuple[tuple[float, float], tuple[float, float]]:
-        """Horizontal load momentum ``m̂_l v_l`` (x, y) in kg·m/s from the measurements
-        (interface angle definitions) and the rope force on the load ``−T e`` (x, y) in N.
+        """Horizontal load velocity ``v_l`` (x, y) in m/s from the measurements (interface
+        angle definitions) and the rope force on the load ``−T e`` (x, y) in N.
 
         With ``model_angle_sensor_lag`` = T_a > 0 the rope angles and rates arrive through
         the lag ``T_a ẏ = u − y``; the trolley velocities and the rope force, which do not,
@@ -439,8 +414,7 @@ class CraneController:
             v_xk, v_y, F = self._lag_obs[0]
         v_lx = v_xk + lnd * sx * cy + ln * (cx * cy * wx - sx * sy * wy)
         v_ly = v_y + lnd * sy + ln * cy * wy
-        m_l = self.mass.m_hat
-        return (m_l * v_lx, m_l * v_ly), (-F * sx * cy, -F * sy)
+        return (v_lx, v_ly), (-F * sx * cy, -F * sy)
 
     def _update_observers(self, dt: float, m: Mapping[str, float],
                           rope: tuple[float, float, float],
@@ -453,23 +427,12 @@ class CraneController:
             last = {**last, **{k: past[k] for k in ("F_y", "F_r", "F_l", "ffc_y", "ffc_r",
                                                     "ffc_l")}}
         if self.load_obs:
-            (plx, ply), rope_load = self._load_terms(m, dt)
+            (vlx, vly), rope_load = self._load_terms(m, dt)
             rx0, ry0 = self._rope_load
-            self.obs_lx.update(dt, plx, 0.5 * (rx0 + rope_load[0]))
-            self.obs_ly.update(dt, ply, 0.5 * (ry0 + rope_load[1]))
+            m_l = self.mass.m_hat
+            self.obs_lx.update(dt, vlx, 0.5 * (rx0 + rope_load[0]), m_l)
+            self.obs_ly.update(dt, vly, 0.5 * (ry0 + rope_load[1]), m_l)
             self._rope_load = rope_load
-            if self.notch is not None:
-                # Bounce k = EA/l against the load: ω_b = sqrt(EA/(l m̂_l)), kept below
-                # Nyquist. A band-stop: notches at ω_b r and ω_b/r, for a stiffness known
-                # within a factor r² either way.
-                w_b = math.sqrt(self.rope_EA / (m["l_rope"] * self.mass.m_hat))
-                F_n = [-self.obs_lx.d_hat, -self.obs_ly.d_hat]
-                if self.notch2 is not None:
-                    r = self.p["load_force_notch_spread"]
-                    F_n = self.notch2.update(dt, min(w_b * r, 2.5 / dt), F_n)
-                    w_b /= r
-                fx, fy = self.notch.update(dt, min(w_b, 2.5 / dt), F_n)
-                self._F_load = (fx, fy)
             w = self.p["load_force_filter_pole"]
             for f, F_hat in zip(self.load_filter, self.load_force_hat(), strict=True):
                 # Critically damped f̈ = w² (F̂ − f) − 2 w ḟ, symplectic Euler (w dt << 1).

@@ -59,13 +59,20 @@ class DisturbanceObserver:
         self.p_prev = float(p)
         self.d_hat = max(-self.d_max, min(self.d_max, float(d_hat)))
 
-    def update(self, h: float, p: float, u: float) -> float:
+    def update(self, h: float, p: float, u: float, m: float = 1.0) -> float:
         """One sample: momentum ``p`` measured at the end of a step of ``h`` s over which the
-        known generalised force ``u`` (N or N·m, mean over the step) acted; return d̂."""
+        known generalised force ``u`` (N or N·m, mean over the step) acted; return d̂.
+
+        With ``m`` ≠ 1, ``p`` is the velocity (m/s) of a body whose mass ``m`` (kg) is an
+        estimate: ``d_meas = u − m (v_k+1 − v_k)/h`` uses this sample's ``m`` at both ends
+        of the step, because the mass is a parameter of ``m v̇ = u − d``, not a state.
+        Differencing ``m_k+1 v_k+1 − m_k v_k`` would read the estimate's own change,
+        ``ṁ v``, as a force (the rope's bounce ripples a mass estimated from the rope
+        force, and at the load's speed that ripple is a force of tens of N)."""
         if self.p_prev is None:
             self.p_prev = float(p)
             return self.d_hat
-        d_meas = u - (p - self.p_prev) / h
+        d_meas = u - m * (p - self.p_prev) / h
         alpha = 1.0 - math.exp(-self.pole * h)
         d = self.d_hat + alpha * (d_meas - self.d_hat)
         self.d_hat = max(-self.d_max, min(self.d_max, d))
@@ -126,58 +133,6 @@ class LoadMassEstimator:
     def set_state(self, state: dict[str, Any]) -> None:
         """Restore :meth:`get_state`."""
         self.m_hat = float(state["m_hat"])
-
-
-class Notch:
-    """Second-order notch ``N(s) = (s² + ω²)/(s² + 2 ζ ω s + ω²)`` on one or more signals,
-    discretised by the bilinear transform prewarped at ω (exact zero at ω at any sample
-    time), direct form I, with ω allowed to change from sample to sample.
-
-    It removes the rope's bounce from the load-force estimate: the rigid-pendulum momentum
-    the observer uses does not carry the bounce's acceleration, so the estimate reads the
-    bounce (times the rope's inclination) as a force on the load; fed back through the
-    drives, that closes a loop at the bounce frequency. Unity gain at 0 and ∞; at low
-    frequency its phase lag is ``2 ζ ω_s/ω`` rad at ω_s (a delay of ``2 ζ/ω`` s).
-
-    Args:
-        zeta: damping ζ of the notch's poles (> 0; the −3 dB width is ``2 ζ ω``).
-        n: number of signals filtered in parallel.
-    """
-
-    def __init__(self, zeta: float, n: int) -> None:
-        self.zeta = float(zeta)
-        #: Per signal the last two inputs and outputs ``[x1, x2, y1, y2]``; empty = reset.
-        self.hist: list[list[float]] = [[] for _ in range(n)]
-
-    def reset(self) -> None:
-        """Forget the past: the next sample starts the filter in its steady state."""
-        self.hist = [[] for _ in self.hist]
-
-    def update(self, h: float, omega: float, x: list[float]) -> list[float]:
-        """Filter one sample ``x`` (one value per signal) taken ``h`` s after the last one,
-        with the notch at ``omega`` rad/s (``omega h < π``); return the outputs."""
-        K = omega / math.tan(0.5 * omega * h)
-        w2, K2, zw = omega * omega, K * K, 2.0 * self.zeta * omega * K
-        D = K2 + zw + w2
-        b0, b1 = (K2 + w2) / D, 2.0 * (w2 - K2) / D
-        a2 = (K2 - zw + w2) / D
-        out = []
-        for i, xi in enumerate(x):
-            s = self.hist[i]
-            if not s:
-                s = [xi, xi, xi, xi]
-            y = b0 * (xi + s[1]) + b1 * (s[0] - s[2]) - a2 * s[3]
-            self.hist[i] = [xi, s[0], y, s[2]]
-            out.append(y)
-        return out
-
-    def get_state(self) -> list[list[float]]:
-        """JSON-able hidden state."""
-        return [list(s) for s in self.hist]
-
-    def set_state(self, state: list[list[float]]) -> None:
-        """Restore :meth:`get_state`."""
-        self.hist = [[float(v) for v in s] for s in state]
 
 
 class CoulombForm:

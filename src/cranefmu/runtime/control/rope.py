@@ -16,7 +16,7 @@ Frequency estimate (:class:`RopeStiffnessEstimator`), per sample of period ``h``
 
 1. Deviation ``d = F_rope − T_s`` from the smooth tension ``T_s`` the controller expects,
    so that the slow part of the force does not leak into step 2. ``T_s`` is the desired
-   tension ``m̂_l |a_l,d − g_vec|`` through the notch :class:`.observer.Notch` at ω̂
+   tension ``m̂_l |a_l,d − g_vec|`` through the notch :class:`Notch` at ω̂
    (damping ζ_f = 0.5): the mass estimate m̂_l, a filtered rope force, carries some of
    the bounce, and through the stretch model and the hoist that would move the rope's
    upper end with the bounce and shift its frequency (by 2–4 % in EA with
@@ -24,7 +24,7 @@ Frequency estimate (:class:`RopeStiffnessEstimator`), per sample of period ``h``
    controller's stretch model uses ``T_s`` too.
 2. Band-pass: two cascaded 2nd-order band-passes ``B(s) = 2ζ_f ω̂ s/(s² + 2ζ_f ω̂ s +
    ω̂²)`` (ζ_f = 0.5, unit gain at ω̂, ``B = 1 − N`` with the notch
-   :class:`.observer.Notch`), centred on the current estimate ``ω̂ = √(EA_hat/(l m̂_l))``.
+   :class:`Notch`), centred on the current estimate ``ω̂ = √(EA_hat/(l m̂_l))``.
    It passes the bounce over the whole clamp range (gain ≈ 0.4 at ω̂/1.8 and 1.8 ω̂) and
    rejects the slow part (gain 0.016 at ω̂/8) and most of the noise.
 3. Zero crossings of the band-passed signal ``y`` (linear interpolation between samples).
@@ -52,6 +52,13 @@ Frequency estimate (:class:`RopeStiffnessEstimator`), per sample of period ``h``
    period, so the weight is that inverse variance, ``w = min(1, (Â/(K_FULL A_thr))²)``
    with ``Â`` the smallest of the three peaks and ``A_thr`` the threshold of step 3.
 
+Anything else in the loop that moves the rope's ends at the bounce shifts the frequency
+it rings at, and the estimate with it: in ``sim_configs/realistic_xyz.toml`` the fast
+load-force estimate (40 1/s, no notch at the bounce) drives the trolley at the bounce,
+and with the rope half / 1.5 times as stiff as modelled the estimate settles 5 % low /
+2.6 % high (within 0.2 % with a 10 1/s load-force observer; in-process over the
+realistic path, tests/test_rope_stiffness.py).
+
 With the estimate the static stretch the controller adds to the rope length,
 ``l T/EA_hat`` with ``T = m̂_l |a_l,d − g_vec|``, is ``|a_l,d − g_vec|/ω̂²``: the load-mass
 estimate cancels, what matters is the measured frequency.
@@ -64,7 +71,6 @@ from collections.abc import Mapping
 from typing import Any
 
 from ..errors import ParameterError
-from .observer import Notch
 
 #: Damping of each of the two band-passes (the cascade's noise bandwidth is ω̂/4 at 0.5).
 ZETA_FILTER = 0.5
@@ -88,6 +94,56 @@ GROWTH_MAX = 1.1
 DECAY_MIN = 0.7
 #: Margin of the frequency gate beyond the clamp range's frequencies (factor).
 GATE_MARGIN = 1.2
+
+
+class Notch:
+    """Second-order notch ``N(s) = (s² + ω²)/(s² + 2 ζ ω s + ω²)`` on one or more signals,
+    discretised by the bilinear transform prewarped at ω (exact zero at ω at any sample
+    time), direct form I, with ω allowed to change from sample to sample.
+
+    Unity gain at 0 and ∞; at low frequency its phase lag is ``2 ζ ω_s/ω`` rad at ω_s (a
+    delay of ``2 ζ/ω`` s). ``x − N(x)`` is the band-pass ``2 ζ ω s/(s² + 2 ζ ω s + ω²)``
+    with unit gain at ω.
+
+    Args:
+        zeta: damping ζ of the notch's poles (> 0; the −3 dB width is ``2 ζ ω``).
+        n: number of signals filtered in parallel.
+    """
+
+    def __init__(self, zeta: float, n: int) -> None:
+        self.zeta = float(zeta)
+        #: Per signal the last two inputs and outputs ``[x1, x2, y1, y2]``; empty = reset.
+        self.hist: list[list[float]] = [[] for _ in range(n)]
+
+    def reset(self) -> None:
+        """Forget the past: the next sample starts the filter in its steady state."""
+        self.hist = [[] for _ in self.hist]
+
+    def update(self, h: float, omega: float, x: list[float]) -> list[float]:
+        """Filter one sample ``x`` (one value per signal) taken ``h`` s after the last one,
+        with the notch at ``omega`` rad/s (``omega h < π``); return the outputs."""
+        K = omega / math.tan(0.5 * omega * h)
+        w2, K2, zw = omega * omega, K * K, 2.0 * self.zeta * omega * K
+        D = K2 + zw + w2
+        b0, b1 = (K2 + w2) / D, 2.0 * (w2 - K2) / D
+        a2 = (K2 - zw + w2) / D
+        out = []
+        for i, xi in enumerate(x):
+            s = self.hist[i]
+            if not s:
+                s = [xi, xi, xi, xi]
+            y = b0 * (xi + s[1]) + b1 * (s[0] - s[2]) - a2 * s[3]
+            self.hist[i] = [xi, s[0], y, s[2]]
+            out.append(y)
+        return out
+
+    def get_state(self) -> list[list[float]]:
+        """JSON-able hidden state."""
+        return [list(s) for s in self.hist]
+
+    def set_state(self, state: list[list[float]]) -> None:
+        """Restore :meth:`get_state`."""
+        self.hist = [[float(v) for v in s] for s in state]
 
 
 class RopeStiffnessEstimator:
