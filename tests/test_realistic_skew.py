@@ -4,9 +4,9 @@ drive lag exceed what the controller assumes (10 ms, 20 ms), in closed loop in-p
 
 The worst corner of ``sweep_realistic_mc.toml`` is 20 ms latency with 40 ms drive lag
 (twice the modelled values). There the config's design keeps the bridge synchronised
-(measured: skew 6.0 mm, 3-D error 14 mm). The former design (:data:`FORMER` with the
+(measured: skew 7.1 mm, 3-D error 14 mm). The former design (:data:`FORMER` with the
 load-force observer of :class:`MomentumDifference`) lost it at about 10 s; with the
-observer as it is now the former gains keep it too (5.8 mm), so what lost it was the
+observer as it is now the former gains keep it too (5.6 mm), so what lost it was the
 observer, not the sync gains. The linear delay margins of the skew loop behind the
 gains are in ``tests/test_realistic_design.py``.
 """
@@ -102,7 +102,7 @@ def test_design_keeps_the_bridge_synchronised_at_twice_the_modelled_latency_and_
 
 def test_former_design_lost_the_synchronisation_there_through_its_observer() -> None:
     assert run(FORMER, 0.02, 0.04, momentum_difference=True)["skew"] == math.inf
-    assert run(FORMER, 0.02, 0.04)["skew"] <= 0.007  # measured 5.8 mm
+    assert run(FORMER, 0.02, 0.04)["skew"] <= 0.007  # measured 5.6 mm
 
 
 def test_holding_the_mass_estimate_keeps_the_load_force_path_stable() -> None:
@@ -112,7 +112,7 @@ def test_holding_the_mass_estimate_keeps_the_load_force_path_stable() -> None:
     # also with a rope half as stiff as modelled and 40 ms of drive lag.
     assert run({}, 0.01, 0.02, momentum_difference=True)["skew"] == math.inf
     soft = {"rope_EA": 2.3e6, "gust_std": 0.0}
-    assert run({}, 0.005, 0.04, soft)["skew"] <= 0.005  # measured 1.7 mm
+    assert run({}, 0.005, 0.04, soft)["skew"] <= 0.005  # 3.8 mm (1.7 without rope_EA_adapt)
 
 
 def test_angle_lag_model_keeps_the_nominal_loop_stable() -> None:
