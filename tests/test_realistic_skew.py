@@ -74,8 +74,8 @@ def run(controller: dict[str, Any], latency: float, drive_lag: float,
                             **(plant or {})})
     ctrl = CraneController(**{**fmus["controller"]["parameters"], **controller})
     if momentum_difference:
-        ctrl.obs_lx, ctrl.obs_ly = (MomentumDifference(o.pole, o.d_max)
-                                    for o in (ctrl.obs_lx, ctrl.obs_ly))
+        ctrl.load.obs_x, ctrl.load.obs_y = (MomentumDifference(o.pole, o.d_max)
+                                            for o in (ctrl.load.obs_x, ctrl.load.obs_y))
     drives = {k: DriveModel(**{**fmus[n]["parameters"], "T_drive": drive_lag})
               for k, n in DRIVES}
     traj = Trajectory.from_path(fmus["trajectory"]["parameters"]["path"])

@@ -36,7 +36,7 @@ Real-crane extensions (each off by default):
 * Force on the load (``observer_pole_load`` > 0): a reduced-order observer on the load's
   horizontal momentum, ``m̂_l v̇_l = −T e_h + F_e`` (``v_l`` from the measured trolley
   velocity, rope length, angles and rates, ``T`` the measured rope force;
-  :class:`.observer.DisturbanceObserver`, d = −F_e). The mass estimate is held over each
+  :class:`.load_force.LoadForceObserver`, d = −F_e). The mass estimate is held over each
   step: it ripples with the rope's bounce, and differencing ``m̂_l v_l`` would read that
   ripple times the load's speed as a force (fed back, a loop at the bounce). The
   estimate F̂_e enters the flat output as an acceleration offset,
@@ -92,7 +92,6 @@ from ..drive import DriveModel
 from ..errors import DesignConditionError, InputError, ParameterError, TrajectoryError
 from ..friction import friction_force
 from ..params import validate
-from ..sensors import first_order_lag
 from . import bridge
 from .controller_params import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, CONTROLLER_PARAMS
 from .feedforward import (
@@ -104,6 +103,7 @@ from .feedforward import (
     yaw_torque_feedforward,
 )
 from .hoist import HoistController
+from .load_force import LoadForceObserver
 from .observer import CoulombForm, DisturbanceObserver, LoadMassEstimator
 from .pbc import AxisModel, PbcLaw, check_design_conditions, design_conditions_hold
 from .prediction import CommandHistory, predict
@@ -191,20 +191,14 @@ class CraneController:
         #: Commands with the times they act from (latency compensation only).
         self.history = CommandHistory(self.tau + 2.0 * p["Ts"] + 1.0)
         self.load_obs = p["observer_pole_load"] > 0.0
-        pole_l = p["observer_pole_load"] if self.load_obs else 1.0
-        self.obs_lx = DisturbanceObserver(pole_l, p["observer_limit_load"])
-        self.obs_ly = DisturbanceObserver(pole_l, p["observer_limit_load"])
-        #: Horizontal rope force on the load at the last sample, −T e_x and −T e_y [N].
-        self._rope_load = (0.0, 0.0)
-        #: Filtered load force (x, y), each [F, dF/dt, d²F/dt²] (N, N/s, N/s²).
-        self.load_filter = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+        #: Observer of the force on the load (built when off too: its state is part of
+        #: the controller's state either way).
+        self.load = LoadForceObserver(p["observer_pole_load"] if self.load_obs else 1.0,
+                                      p["observer_limit_load"], p["load_force_filter_pole"],
+                                      p["model_angle_sensor_lag"], self.l_b)
         #: EA of the stretch model [N]: model_rope_EA or its online estimate.
         self.rope_EA = p["model_rope_EA"]
         self.rope_est = rope_estimator(p)
-        self.T_angle = p["model_angle_sensor_lag"]
-        #: Lag of the load observer's unlagged signals (v_xk, v_y, F_rope): outputs and the
-        #: inputs at the last sample (m/s, m/s, N); empty until the first sample.
-        self._lag_obs: list[list[float]] = []
         #: Trolley speed (x, y) of the desired state's lean against F̂ [m/s].
         self._lean_rate = (0.0, 0.0)
         #: Tension the rope stretch is computed from (desired tension of the last sample) [N].
@@ -250,11 +244,7 @@ class CraneController:
         for c in self.coulomb.values():
             c.c = 0.0
         if self.load_obs:
-            self._lag_obs = []
-            (vlx, vly), self._rope_load = self._load_terms(inputs)
-            self.obs_lx.reset(vlx)
-            self.obs_ly.reset(vly)
-            self.load_filter = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+            self.load.reset(inputs)
         self._since = 0.0
         self.hoist.v_int = 0.0
         self.history.entries = []
@@ -298,7 +288,7 @@ class CraneController:
         """Estimated horizontal force on the load (x, y) in N (0 without its observer)."""
         if not self.load_obs:
             return 0.0, 0.0
-        return -self.obs_lx.d_hat, -self.obs_ly.d_hat
+        return self.load.force()
 
     def get_state(self) -> dict[str, Any]:
         """JSON-able hidden state (observers, mass filter, held outputs, step bookkeeping)."""
@@ -307,11 +297,8 @@ class CraneController:
                 "coulomb": {k: c.c for k, c in self.coulomb.items()},
                 "hoist": self.hoist.get_state(),
                 "held": dict(self._held), "since": self._since, "last": dict(self._last),
-                "obs_lx": self.obs_lx.get_state(), "obs_ly": self.obs_ly.get_state(),
-                "rope_load": list(self._rope_load), "history": self.history.get_state(),
-                "load_filter": [list(f) for f in self.load_filter],
+                **self.load.get_state(), "history": self.history.get_state(),
                 "T_rope": self._T_rope, "dt_last": self._dt_last,
-                "lag_obs": [list(v) for v in self._lag_obs],
                 "drives": {k: d.get_state() for k, d in self.drives.items()},
                 "rope_est": None if self.rope_est is None else self.rope_est.get_state()}
 
@@ -327,15 +314,10 @@ class CraneController:
         self._held = {k: float(v) for k, v in state["held"].items()}
         self._since = float(state["since"])
         self._last = {k: float(v) for k, v in state["last"].items()}
-        self.obs_lx.set_state(state["obs_lx"])
-        self.obs_ly.set_state(state["obs_ly"])
-        rx, ry = state["rope_load"]
-        self._rope_load = (float(rx), float(ry))
-        self.load_filter = [[float(v) for v in f] for f in state["load_filter"]]
+        self.load.set_state(state)
         self.history.set_state(state["history"])
         self._T_rope = float(state["T_rope"])
         self._dt_last = float(state["dt_last"])
-        self._lag_obs = [[float(x) for x in v] for v in state["lag_obs"]]
         for k, d in self.drives.items():
             d.set_state(state["drives"][k])
         if self.rope_est is not None:
@@ -388,34 +370,6 @@ class CraneController:
         out["l_rope"] = m["l_rope"] * (1.0 + max(T, 0.0) / self.rope_EA)
         return out
 
-    def _load_terms(self, m: Mapping[str, float], dt: float = 0.0
-                    ) -> tuple[tuple[float, float], tuple[float, float]]:
-        """Horizontal load velocity ``v_l`` (x, y) in m/s from the measurements (interface
-        angle definitions) and the rope force on the load ``−T e`` (x, y) in N.
-
-        With ``model_angle_sensor_lag`` = T_a > 0 the rope angles and rates arrive through
-        the lag ``T_a ẏ = u − y``; the trolley velocities and the rope force, which do not,
-        are passed through the same lag (advanced by ``dt`` s, 0 = reset), so that every
-        term of ``ṗ_l = −T e_h + F_e`` is seen through one filter and the observer
-        estimates the lagged force instead of mistaking the sensor's phase for a force."""
-        F, px, py = m["F_rope"], m["phi_x"], m["phi_y"]
-        ln, lnd, wx, wy = m["l_rope"], m["v_rope"], m["omega_x"], m["omega_y"]
-        sx, cx, sy, cy = math.sin(px), math.cos(px), math.sin(py), math.cos(py)
-        y, v_y = m["y_trolley"], m["v_trolley"]
-        v_xk = bridge.trolley_x_rate(m["x_bridge_right"], m["x_bridge_left"],
-                                     m["v_bridge_right"], m["v_bridge_left"], y, v_y, self.l_b)
-        if self.T_angle > 0.0:
-            u = [v_xk, v_y, F]
-            if not self._lag_obs or dt <= 0.0:
-                self._lag_obs = [list(u), list(u)]
-            else:
-                self._lag_obs = [first_order_lag(self._lag_obs[0], self._lag_obs[1], u, dt,
-                                                 self.T_angle), u]
-            v_xk, v_y, F = self._lag_obs[0]
-        v_lx = v_xk + lnd * sx * cy + ln * (cx * cy * wx - sx * sy * wy)
-        v_ly = v_y + lnd * sy + ln * cy * wy
-        return (v_lx, v_ly), (-F * sx * cy, -F * sy)
-
     def _update_observers(self, dt: float, m: Mapping[str, float],
                           rope: tuple[float, float, float],
                           past: Mapping[str, float] | None = None) -> None:
@@ -427,18 +381,7 @@ class CraneController:
             last = {**last, **{k: past[k] for k in ("F_y", "F_r", "F_l", "ffc_y", "ffc_r",
                                                     "ffc_l")}}
         if self.load_obs:
-            (vlx, vly), rope_load = self._load_terms(m, dt)
-            rx0, ry0 = self._rope_load
-            m_l = self.mass.m_hat
-            self.obs_lx.update(dt, vlx, 0.5 * (rx0 + rope_load[0]), m_l)
-            self.obs_ly.update(dt, vly, 0.5 * (ry0 + rope_load[1]), m_l)
-            self._rope_load = rope_load
-            w = self.p["load_force_filter_pole"]
-            for f, F_hat in zip(self.load_filter, self.load_force_hat(), strict=True):
-                # Critically damped f̈ = w² (F̂ − f) − 2 w ḟ, symplectic Euler (w dt << 1).
-                f[2] = w * w * (F_hat - f[0]) - 2.0 * w * f[1]
-                f[1] += dt * f[2]
-                f[0] += dt * f[1]
+            self.load.update(dt, m, self.mass.m_hat)
         # Mean generalised forces over the step: forces held, rope terms trapezoidal.
         u_y = last["F_y"] - last["ffc_y"] + 0.5 * (last["T_y"] + t_y)
         u_c = (last["F_r"] + last["F_l"] - last["ffc_r"] - last["ffc_l"]
@@ -474,7 +417,7 @@ class CraneController:
         try:
             if self.load_obs:
                 k = 1.0 / self.mass.m_hat
-                fx, fy = self.load_filter
+                fx, fy = self.load.filtered
                 # Trolley speed of the lean, −z (dF̂/dt/m̂_l)/(z̈ + g) per axis (m/s; see
                 # the friction feedforward in _sample).
                 c = -m["z_ref"] * k / (m["z_ref_d2"] + self.g)
